@@ -1,0 +1,32 @@
+# omr_freq: every target builds the virtual environment from pyproject.toml if needed.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: venv test report lint bench clean
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	$(BIN)/python -m ipykernel install --sys-prefix --name python3 >/dev/null
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest --nbmake tests notebooks
+
+lint: $(STAMP)
+	$(BIN)/ruff check omr_freq tests notebooks benchmarks
+	$(BIN)/ruff format --check omr_freq tests benchmarks
+
+report: $(STAMP)
+	$(BIN)/omr-freq report --out reports/omr_freq_report.pdf
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/run.py
+
+clean:
+	rm -rf $(VENV) reports/*.pdf reports/*.json .pytest_cache

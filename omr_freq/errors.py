@@ -1,0 +1,97 @@
+"""Exceptions of omr_freq.
+
+Bad parameters raise a :class:`ParameterError` (a ``ValueError``); a failed computation or
+simulation raises a subclass of ``RuntimeError``. All share the base :class:`OmrFreqError`, so a
+caller (the CLI among them) can catch everything the toolkit raises on purpose in one clause.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+__all__ = [
+    "OmrFreqError",
+    "ParameterError",
+    "ReportError",
+    "SimulationError",
+    "SymbolicError",
+    "check_choice",
+    "check_positive",
+]
+
+
+class OmrFreqError(Exception):
+    """Base class of every error raised on purpose by omr_freq."""
+
+
+class ParameterError(OmrFreqError, ValueError):
+    """A parameter is out of its domain; the message names it, its value and the fix."""
+
+
+class SymbolicError(OmrFreqError, ValueError):
+    """A symbolic expression cannot cross to numerics (for example, leftover free symbols)."""
+
+
+class SimulationError(OmrFreqError, RuntimeError):
+    """A simulation failed or diverged.
+
+    Parameters
+    ----------
+    message
+        What went wrong.
+    t
+        Simulation time in s at which it went wrong, if known.
+    """
+
+    def __init__(self, message: str, t: float | None = None) -> None:
+        self.t = t
+        super().__init__(message if t is None else f"{message} (at t = {t:.6g} s)")
+
+
+class ReportError(OmrFreqError, RuntimeError):
+    """The PDF report could not be built; no partial file is left behind."""
+
+
+def check_positive(name: str, value: object, unit: str = "") -> float:
+    """Return ``value`` as a float if it is a positive finite number, else raise.
+
+    Parameters
+    ----------
+    name
+        The argument's name, shown in backticks in the message.
+    value
+        The value to check.
+    unit
+        Unit for the message (for example ``"rad/s"``).
+
+    Raises
+    ------
+    ParameterError
+        If ``value`` is not a real, finite, strictly positive number.
+    """
+    unit_txt = f" in {unit}" if unit else ""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        try:
+            import numpy as np
+
+            if not isinstance(value, np.integer | np.floating):
+                raise TypeError
+        except TypeError:
+            raise ParameterError(
+                f"`{name}` must be a positive finite number{unit_txt}, got {value!r} "
+                f"of type {type(value).__name__}"
+            ) from None
+    fvalue = float(value)  # type: ignore[arg-type]
+    if not math.isfinite(fvalue) or fvalue <= 0.0:
+        raise ParameterError(f"`{name}` must be a positive finite number{unit_txt}, got {fvalue!r}")
+    return fvalue
+
+
+def check_choice(name: str, value: object, choices: Iterable[str]) -> str:
+    """Return ``value`` if it is one of ``choices``, else raise a :class:`ParameterError`."""
+    options = tuple(choices)
+    if value not in options:
+        listed = ", ".join(repr(c) for c in options)
+        raise ParameterError(f"`{name}` must be one of {listed}, got {value!r}")
+    return str(value)
