@@ -1,0 +1,7 @@
+"""``python -m omr_freq``: the same as the ``omr-freq`` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

@@ -1,0 +1,249 @@
+"""The paper's claims as data, each evaluated from the model every time it is asked for.
+
+A :class:`Claim` carries the paper's statement, the numbers computed here, the threshold that decides
+the verdict and the verdict itself. Nothing is stored: :func:`evaluate_claims` recomputes every number
+from the derivation and the LTI objects.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from functools import cache
+from typing import Literal
+
+import numpy as np
+import sympy as sp
+
+from .errors import ParameterError
+from .frequency import FrequencyComparison, compare, default_omega
+from .lti import disturbance_tf, error_ss
+from .params import OBSERVERS, check_wo
+from .symbolic import SYMBOLS, derive
+
+__all__ = ["CLAIM_IDS", "VERDICTS", "Claim", "evaluate_claim", "evaluate_claims"]
+
+Verdict = Literal["holds", "fails", "partly"]
+VERDICTS: tuple[Verdict, ...] = ("holds", "fails", "partly")
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper and what the computation says of it.
+
+    Attributes
+    ----------
+    id
+        Stable identifier (a public contract: scripts select claims by it).
+    source
+        Where the paper makes the claim (figure, equation, section).
+    statement
+        The paper's statement, quoted or closely paraphrased.
+    measured
+        The computed numbers, by name (units in the names or the explanation).
+    threshold
+        The criterion the verdict applies to the numbers.
+    verdict
+        ``"holds"``, ``"fails"`` or ``"partly"``.
+    explanation
+        What the numbers say, in a sentence or two.
+    """
+
+    id: str
+    source: str
+    statement: str
+    measured: Mapping[str, float] = field(default_factory=dict)
+    threshold: str = ""
+    verdict: Verdict = "holds"
+    explanation: str = ""
+
+    def __post_init__(self) -> None:
+        if self.verdict not in VERDICTS:
+            raise ParameterError(f"`verdict` must be one of {VERDICTS}, got {self.verdict!r}")
+        clean = {}
+        for k, v in dict(self.measured).items():
+            fv = float(v)
+            if not math.isfinite(fv):
+                raise ParameterError(f"claim {self.id!r}: measured `{k}` is not finite ({fv!r})")
+            clean[k] = fv
+        object.__setattr__(self, "measured", clean)
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready form with the keys of ``omr-freq claims --json``."""
+        return {
+            "id": self.id,
+            "source": self.source,
+            "statement": self.statement,
+            "measured": dict(self.measured),
+            "threshold": self.threshold,
+            "verdict": self.verdict,
+            "explanation": self.explanation,
+        }
+
+
+@cache
+def _comparison(wo: float) -> FrequencyComparison:
+    # Four decades above wo: "high frequency" reaches 1000 wo.
+    return compare(wo, omega=default_omega(wo, decades_below=2.0, decades_above=3.0))
+
+
+def _hf_attenuation(wo: float) -> Claim:
+    cmp = _comparison(wo)
+    hf = cmp.omega >= wo
+    mags = {n: cmp[n].magnitude_db[hf] for n in OBSERVERS}
+    lowest = bool(np.all(mags["seso"] > mags["reso"]) and np.all(mags["reso"] > mags["teso"]))
+    measured = {f"attenuation_db_{n}": cmp[n].attenuation_db(10 * wo) for n in OBSERVERS}
+    measured |= {f"hf_slope_db_dec_{n}": cmp[n].hf_slope_db_dec for n in OBSERVERS}
+    return Claim(
+        id="fig5-lowest-hf-attenuation",
+        source="Fig. 5 (top), Sec. 4.1",
+        statement="SESO has the lowest attenuation in the high frequency range, resulting in the "
+        "fastest response speed; the lowest attenuation also means poorer noise tolerance.",
+        measured=measured,
+        threshold="|F^/F| of SESO above RESO above TESO at every grid frequency from wo to 1000 wo",
+        verdict="holds" if lowest else "fails",
+        explanation=(
+            f"At 10 wo = {10 * wo:g} rad/s the attenuation is "
+            f"{measured['attenuation_db_teso']:.1f} dB (TESO), "
+            f"{measured['attenuation_db_reso']:.1f} dB (RESO), "
+            f"{measured['attenuation_db_seso']:.1f} dB (SESO); the slopes -20 k dB/dec follow "
+            "the relative degrees k = 3, 2, 1 of the derived transfer functions."
+        ),
+    )
+
+
+def _phase_lag_reduction(wo: float) -> Claim:
+    cmp = _comparison(wo)
+    red = cmp.reduction_pct["seso"]
+    hf = cmp.omega >= 10 * wo
+    at_top = float(red[-1])
+    minimum = float(np.nanmin(red[hf]))
+    measured = {
+        "reduction_pct": at_top,
+        "reduction_pct_min_above_10wo": minimum,
+        "reduction_pct_reso": float(cmp.reduction_pct["reso"][-1]),
+        "phase_teso_deg": float(cmp["teso"].phase_deg[-1]),
+        "phase_seso_deg": float(cmp["seso"].phase_deg[-1]),
+        "omega_rad_s": float(cmp.omega[-1]),
+    }
+    holds = minimum > 60.0
+    return Claim(
+        id="fig5-phase-lag-reduction",
+        source="Fig. 5 (bottom), Sec. 4.1",
+        statement="Compared with TESO, SESO reduces the phase lag by more than 60 % in the high "
+        "frequency range when the phase lag is stable.",
+        measured=measured,
+        threshold="reduction of phase lag against TESO > 60 % at every frequency from 10 wo to "
+        "1000 wo",
+        verdict="holds" if holds else "fails",
+        explanation=(
+            f"The unwrapped phases at {cmp.omega[-1]:g} rad/s are {measured['phase_teso_deg']:.2f} "
+            f"deg (TESO) and {measured['phase_seso_deg']:.2f} deg (SESO): a reduction of "
+            f"{at_top:.2f} % (at least {minimum:.2f} % above 10 wo). With all poles at -wo the "
+            "lag is k atan(omega/wo), so the reduction is exactly 1 - 1/3 = 66.7 % at every "
+            f"frequency; RESO's is {measured['reduction_pct_reso']:.1f} %."
+        ),
+    )
+
+
+def _bandwidth_ordering(wo: float) -> Claim:
+    cmp = _comparison(wo)
+    bw = {n: cmp[n].bandwidth for n in OBSERVERS}
+    ordered = bw["teso"] < bw["reso"] < bw["seso"]
+    measured = {f"bandwidth_{n}": bw[n] for n in OBSERVERS}
+    measured |= {f"rise_time_{n}": cmp[n].step.rise_time for n in OBSERVERS}
+    return Claim(
+        id="bandwidth-ordering",
+        source="Sec. 4.1, Fig. 5; Sec. 3.1 advantage (1)",
+        statement="SESO accelerates the response speed: its F -> F^ bandwidth exceeds RESO's, "
+        "which exceeds TESO's, at the same wo.",
+        measured=measured,
+        threshold="-3 dB bandwidth (|G| = |G(0)|/sqrt 2): teso < reso < seso",
+        verdict="holds" if ordered else "fails",
+        explanation=(
+            f"-3 dB bandwidths {bw['teso']:.4f}, {bw['reso']:.4f}, {bw['seso']:.4f} rad/s "
+            "(TESO, RESO, SESO) = wo sqrt(2^(1/k) - 1) for k = 3, 2, 1; 10-90 % step rise "
+            f"times {measured['rise_time_teso']:.3f}, {measured['rise_time_reso']:.3f}, "
+            f"{measured['rise_time_seso']:.3f} s."
+        ),
+    )
+
+
+def _seso_poles(wo: float) -> Claim:
+    d = derive("seso")
+    lam, w = SYMBOLS["lambda"], SYMBOLS["wo"]
+    symbolic_ok = sp.expand(d.char_poly_wo - (lam + w) ** 2) == 0
+    poles = np.sort_complex(np.linalg.eigvals(error_ss("seso", wo).A))
+    tf_poles = np.sort_complex(disturbance_tf("seso", wo).poles())
+    err = float(np.max(np.abs(poles + wo)))
+    # A double eigenvalue is perturbed by about sqrt(eps) * wo in floating point.
+    tol = 10 * math.sqrt(np.finfo(float).eps) * wo
+    holds = symbolic_ok and err <= tol
+    return Claim(
+        id="eq15-seso-poles",
+        source="Eqs. (12)-(15)",
+        statement="With b21 = b22 = wo the SESO error dynamics have characteristic polynomial "
+        "(lambda + wo)^2: both poles at -wo.",
+        measured={
+            "pole_1_re": float(poles[0].real),
+            "pole_2_re": float(poles[1].real),
+            "max_pole_error": err,
+            "symbolic_match": 1.0 if symbolic_ok else 0.0,
+            "disturbance_tf_pole": float(tf_poles[0].real),
+        },
+        threshold=f"derived det(lambda I - A) == (lambda + wo)^2 symbolically, and numeric "
+        f"poles within {tol:.1e} of -wo (10 sqrt(eps) wo for a double root)",
+        verdict="holds" if holds else "fails",
+        explanation=(
+            f"Derived polynomial: {sp.factor(d.char_poly)} = {d.char_poly_wo}; the error matrix "
+            "is triangular, so its poles are -b21 and -b22. F -> F^ keeps only the pole -b22 "
+            "(the other cancels): SESO's disturbance path is first order."
+        ),
+    )
+
+
+def _disturbance_tfs(wo: float) -> Claim:
+    s, w = SYMBOLS["s"], SYMBOLS["wo"]
+    printed = {"teso": w**3 / (s + w) ** 3, "reso": w**2 / (s + w) ** 2, "seso": w / (s + w)}
+    diffs = {n: sp.simplify(derive(n).disturbance_tf_wo - printed[n]) for n in OBSERVERS}
+    ok = all(v == 0 for v in diffs.values())
+    return Claim(
+        id="eq33-36-disturbance-tfs",
+        source="Eqs. (33)-(36)",
+        statement="F -> F^ is wo^3/(s+wo)^3 for TESO, wo^2/(s+wo)^2 for RESO and wo/(s+wo) for "
+        "SESO.",
+        measured={f"symbolic_match_{n}": 1.0 if diffs[n] == 0 else 0.0 for n in OBSERVERS},
+        threshold="the transfer function derived from the observer equations minus the printed "
+        "form simplifies to 0",
+        verdict="holds" if ok else "fails",
+        explanation="Derived from the observer equations (error dynamics, then "
+        "1 + M [(sI - A)^-1 E s]_d) and again from the measured-signal realization in feedback "
+        "with the plant; both paths give the printed forms.",
+    )
+
+
+FrequencyEvaluator = Callable[[float], Claim]
+_FREQUENCY_CLAIMS: dict[str, FrequencyEvaluator] = {
+    "fig5-lowest-hf-attenuation": _hf_attenuation,
+    "fig5-phase-lag-reduction": _phase_lag_reduction,
+    "bandwidth-ordering": _bandwidth_ordering,
+    "eq15-seso-poles": _seso_poles,
+    "eq33-36-disturbance-tfs": _disturbance_tfs,
+}
+
+#: Every claim id the ledger knows, in ledger order.
+CLAIM_IDS: tuple[str, ...] = tuple(_FREQUENCY_CLAIMS)
+
+
+def evaluate_claim(claim_id: str, wo: float = 5.0) -> Claim:
+    """Evaluate one claim by id at observer bandwidth ``wo`` (rad/s; the paper uses 5)."""
+    if claim_id not in _FREQUENCY_CLAIMS:
+        raise ParameterError(f"unknown claim id {claim_id!r}; known ids: {', '.join(CLAIM_IDS)}")
+    return _FREQUENCY_CLAIMS[claim_id](check_wo(wo))
+
+
+def evaluate_claims(wo: float = 5.0) -> list[Claim]:
+    """Evaluate the whole ledger, in order, from the model."""
+    wo = check_wo(wo)
+    return [fn(wo) for fn in _FREQUENCY_CLAIMS.values()]

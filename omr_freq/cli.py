@@ -1,0 +1,165 @@
+"""``omr-freq``: one thin subcommand per stage. Bad input exits 2 with a one-line message.
+
+Subcommands: ``claims``, ``tf``, ``bode``, ``report``. ``main(argv) -> int`` is the entry point the
+tests call; ``python -m omr_freq`` and the ``omr-freq`` script both end here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .errors import OmrFreqError
+from .params import OBSERVERS, check_wo
+
+__all__ = ["build_parser", "main"]
+
+
+class _UsageError(Exception):
+    """argparse's own complaints, turned into exit code 2 without printing usage twice."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise _UsageError(message)
+
+
+def _wo(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"`--wo` must be a positive finite number in rad/s, got {text!r}"
+        ) from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(
+            f"`--wo` must be a positive finite number in rad/s, got {text!r}"
+        )
+    return check_wo(value)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``omr-freq``."""
+    p = _Parser(prog="omr-freq", description="Observers of the SESO paper, computed and checked.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    c = sub.add_parser("claims", help="evaluate the paper's claims ledger")
+    c.add_argument("--json", action="store_true", help="print the ledger as JSON")
+    c.add_argument("--wo", type=_wo, default=5.0, help="observer bandwidth in rad/s (default 5)")
+
+    t = sub.add_parser("tf", help="print an observer's derived transfer functions")
+    t.add_argument("observer", choices=OBSERVERS)
+    t.add_argument("--wo", type=_wo, default=None,
+                   help="substitute this observer bandwidth in rad/s (default: keep wo symbolic)")
+    fmt = t.add_mutually_exclusive_group()
+    fmt.add_argument("--json", action="store_true", help="print as JSON")
+    fmt.add_argument("--latex", action="store_true", help="print LaTeX")
+
+    b = sub.add_parser("bode", help="draw the Bode comparison of Fig. 5")
+    b.add_argument("--wo", type=_wo, default=5.0, help="observer bandwidth in rad/s (default 5)")
+    b.add_argument("--out", type=Path, default=Path("bode.png"),
+                   help="output file; format from the suffix: .png, .svg or .pdf")
+
+    r = sub.add_parser("report", help="build the PDF report")
+    r.add_argument("--out", type=Path, default=Path("reports/omr_freq_report.pdf"))
+    r.add_argument("--wo", type=_wo, default=5.0, help="observer bandwidth in rad/s (default 5)")
+    return p
+
+
+def _cmd_claims(args: argparse.Namespace) -> int:
+    from .claims import evaluate_claims
+
+    claims = evaluate_claims(args.wo)
+    if args.json:
+        print(json.dumps({"claims": [c.to_dict() for c in claims]}, indent=2))
+        return 0
+    width = max(len(c.id) for c in claims)
+    for c in claims:
+        print(f"{c.id:<{width}}  {c.verdict:<6}  {c.explanation}")
+    return 0
+
+
+def _cmd_tf(args: argparse.Namespace) -> int:
+    import sympy as sp
+
+    from .symbolic import SYMBOLS, derive, to_latex
+
+    d = derive(args.observer)
+    exprs = {
+        "disturbance_tf": d.disturbance_tf_wo,
+        "measurement_tf": d.measurement_tf_wo,
+        "input_tf": d.input_tf_wo,
+        "char_poly": d.char_poly_wo,
+        "disturbance_tf_general_gains": d.disturbance_tf,
+    }
+    if args.wo is not None:
+        wo = sp.nsimplify(args.wo)  # exact, so 5 prints as 125/(s + 5)**3
+        exprs = {k: sp.factor(v.subs(SYMBOLS["wo"], wo)) for k, v in exprs.items()}
+    if args.json:
+        out = {"observer": args.observer, "wo": args.wo}
+        out |= {k: str(v) for k, v in exprs.items()}
+        out["disturbance_tf_latex"] = to_latex(exprs["disturbance_tf"])
+        print(json.dumps(out, indent=2))
+    elif args.latex:
+        for k, v in exprs.items():
+            print(f"% {k}\n{to_latex(v)}")
+    else:
+        for k, v in exprs.items():
+            print(f"{k}: {v}")
+    return 0
+
+
+def _cmd_bode(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from . import figures
+    from .frequency import compare
+    from .io import check_writable
+
+    check_writable(args.out, "--out", figures.FIGURE_SUFFIXES)  # fail before computing
+    path = figures.save(figures.bode_comparison(compare(args.wo)), args.out, "--out")
+    print(f"wrote {path}")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .io import check_writable
+
+    check_writable(args.out, "--out", (".pdf",))
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .report import build_report
+
+    def say(msg: str) -> None:
+        print(f"[report] {msg}", file=sys.stderr, flush=True)
+
+    path = build_report(args.out, wo=args.wo, progress=say)
+    print(f"wrote {path}")
+    return 0
+
+
+_COMMANDS = {"claims": _cmd_claims, "tf": _cmd_tf, "bode": _cmd_bode, "report": _cmd_report}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``omr-freq`` with ``argv`` (default ``sys.argv[1:]``); return the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        return _COMMANDS[args.command](args)
+    except _UsageError as exc:
+        print(f"omr-freq: error: {exc}", file=sys.stderr)
+        return 2
+    except (OmrFreqError, OSError) as exc:
+        print(f"omr-freq: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,160 @@
+"""Figures: computed results in, a matplotlib ``Figure`` out. Nothing here computes a model quantity.
+
+Each function takes a result object from :mod:`omr_freq.frequency`, draws on fresh axes (or on
+``axes`` given by the caller, for composition) and returns the Figure; none calls ``plt.show()``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from .errors import ParameterError
+from .frequency import FrequencyComparison, WoSweep
+from .io import atomic_path, check_writable
+
+__all__ = [
+    "COLORS",
+    "FIGURE_SUFFIXES",
+    "LABELS",
+    "bode_comparison",
+    "noise_gain",
+    "phase_lag_reduction",
+    "save",
+    "step_comparison",
+    "wo_sweep",
+]
+
+COLORS = {"teso": "#1f77b4", "reso": "#2ca02c", "seso": "#d62728"}
+LABELS = {"teso": "TESO", "reso": "RESO", "seso": "SESO"}
+_STYLES = {"teso": "-", "reso": "--", "seso": "-."}
+
+
+def _axes(axes: Sequence[Axes] | Axes | None, n: int, figsize: tuple[float, float],
+          sharex: bool = True) -> tuple[Figure, list[Axes]]:
+    if axes is None:
+        fig = Figure(figsize=figsize, layout="constrained")
+        axs = fig.subplots(n, 1, sharex=sharex, squeeze=False)[:, 0]
+        return fig, list(axs)
+    axs = [axes] if isinstance(axes, Axes) else list(axes)
+    if len(axs) != n:
+        raise ParameterError(f"`axes` must hold {n} Axes for this figure, got {len(axs)}")
+    fig = axs[0].get_figure()
+    assert isinstance(fig, Figure)
+    return fig, axs
+
+
+def _line(ax: Axes, name: str, x: np.ndarray, y: np.ndarray, **kw: object) -> None:
+    ax.plot(x, y, color=COLORS[name], linestyle=_STYLES[name], label=LABELS[name], lw=1.6, **kw)
+
+
+def bode_comparison(cmp: FrequencyComparison, axes: Sequence[Axes] | None = None) -> Figure:
+    """Fig. 5: magnitude and unwrapped phase of F -> F^ for each observer."""
+    fig, (ax_m, ax_p) = _axes(axes, 2, (6.4, 5.2))
+    for name, r in cmp.observers.items():
+        _line(ax_m, name, r.omega, r.magnitude_db)
+        _line(ax_p, name, r.omega, r.phase_deg)
+    for ax in (ax_m, ax_p):
+        ax.set_xscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.axvline(cmp.wo, color="0.5", lw=0.8, ls=":")
+    ax_m.set_ylabel("Magnitude |F^/F| (dB)")
+    ax_m.set_ylim(bottom=max(ax_m.get_ylim()[0], -150))
+    ax_m.legend(loc="lower left")
+    ax_m.set_title(f"F -> F^ of the three observers, wo = {cmp.wo:g} rad/s")
+    ax_p.set_ylabel("Phase (deg, unwrapped)")
+    ax_p.set_yticks(np.arange(-270, 1, 45))
+    ax_p.set_xlabel("Frequency (rad/s)")
+    return fig
+
+
+def phase_lag_reduction(cmp: FrequencyComparison, axes: Axes | None = None,
+                        threshold_pct: float = 60.0) -> Figure:
+    """Phase-lag reduction of RESO and SESO against TESO, with the paper's 60 % line."""
+    fig, (ax,) = _axes(axes, 1, (6.4, 3.2))
+    for name, red in cmp.reduction_pct.items():
+        _line(ax, name, cmp.omega, red)
+    ax.axhline(threshold_pct, color="k", lw=0.8, ls=":", label=f"paper: > {threshold_pct:g} %")
+    ax.set_xscale("log")
+    ax.set_ylim(0, 100)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.set_xlabel("Frequency (rad/s)")
+    ax.set_ylabel("Phase-lag reduction vs TESO (%)")
+    ax.legend(loc="lower right")
+    return fig
+
+
+def step_comparison(cmp: FrequencyComparison, axes: Axes | None = None) -> Figure:
+    """F^ after a unit step of F, with each observer's 10-90 % rise time marked."""
+    fig, (ax,) = _axes(axes, 1, (6.4, 3.4))
+    for name, r in cmp.observers.items():
+        _line(ax, name, r.step.t, r.step.y)
+        ax.plot([r.step.rise_time], [np.interp(r.step.rise_time, r.step.t, r.step.y)], "o",
+                color=COLORS[name], ms=4)
+    horizon = max(r.step.settling_time for r in cmp.observers.values()) * 1.5
+    ax.set_xlim(0, horizon)
+    ax.axhline(1.0, color="0.5", lw=0.8, ls=":")
+    ax.grid(True, alpha=0.3)
+    ax.set_xlabel("Time (s)")
+    ax.set_ylabel("F^ / F (unit step of F)")
+    ax.legend(loc="lower right")
+    return fig
+
+
+def noise_gain(cmp: FrequencyComparison, axes: Sequence[Axes] | None = None) -> Figure:
+    """Measurement noise -> F^: per measured signal (left) and per position noise (right)."""
+    if axes is None:
+        fig = Figure(figsize=(8.0, 3.4), layout="constrained")
+        axs = list(fig.subplots(1, 2))
+    else:
+        fig, axs = _axes(axes, 2, (8.0, 3.4))
+    ax_y, ax_q = axs
+    for name, r in cmp.observers.items():
+        unit = "N/m, q" if name == "teso" else "N s/m, q'"
+        ax_y.plot(r.omega, 20 * np.log10(r.noise_magnitude), color=COLORS[name],
+                  linestyle=_STYLES[name], label=f"{LABELS[name]} ({unit})", lw=1.6)
+        _line(ax_q, name, r.omega, 20 * np.log10(r.position_noise_magnitude))
+    for ax in (ax_y, ax_q):
+        ax.set_xscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.set_xlabel("Frequency (rad/s)")
+    ax_y.set_ylabel("|measured signal -> F^| (dB)")
+    ax_y.set_title("Noise on the signal each observer uses", fontsize=9)
+    ax_q.set_ylabel("|position noise -> F^| (dB re N/m)")
+    ax_q.set_title("Position noise, velocity formed as s q", fontsize=9)
+    ax_y.legend(fontsize=8, loc="lower right")
+    ax_q.legend(fontsize=8, loc="upper left")
+    return fig
+
+
+def wo_sweep(sweep: WoSweep, axes: Sequence[Axes] | None = None) -> Figure:
+    """Bandwidth and phase at a fixed frequency of each observer as functions of wo."""
+    fig, (ax_b, ax_p) = _axes(axes, 2, (6.4, 4.8))
+    for name in sweep.bandwidth:
+        _line(ax_b, name, sweep.wo, sweep.bandwidth[name])
+        _line(ax_p, name, sweep.wo, sweep.phase_at_omega_deg[name])
+    ax_b.set_xscale("log")
+    ax_b.set_yscale("log")
+    ax_b.set_ylabel("-3 dB bandwidth (rad/s)")
+    ax_b.legend()
+    ax_p.set_ylabel(f"Phase at {sweep.omega_ref:g} rad/s (deg)")
+    ax_p.set_xlabel("Observer bandwidth wo (rad/s)")
+    for ax in (ax_b, ax_p):
+        ax.grid(True, which="both", alpha=0.3)
+    return fig
+
+
+FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def save(fig: Figure, path: str | Path, name: str = "path") -> Path:
+    """Write ``fig`` to ``path`` (format from the suffix: png, svg or pdf), whole or not at all."""
+    path = check_writable(path, name, FIGURE_SUFFIXES)
+    fmt = path.suffix.lower().lstrip(".")
+    with atomic_path(path, name) as tmp:
+        fig.savefig(tmp, format=fmt, dpi=200 if fmt == "png" else None)
+    return path

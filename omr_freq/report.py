@@ -1,0 +1,321 @@
+"""The PDF report: assembles derivations, figures and the claims ledger into typst, compiles to PDF.
+
+It computes nothing of its own: every number comes from :mod:`omr_freq.claims`,
+:mod:`omr_freq.frequency` and :mod:`omr_freq.symbolic`, every picture from :mod:`omr_freq.figures`.
+The PDF is compiled in a temporary folder and moved into place only when complete.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import importlib.metadata
+import platform
+import subprocess
+import tempfile
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from . import figures
+from .claims import Claim, evaluate_claims
+from .errors import ReportError
+from .frequency import FrequencyComparison, compare, sweep_wo
+from .io import atomic_path, check_writable
+from .params import CHANNELS, OBSERVERS, RobotParams, check_wo
+from .symbolic import derive, to_typst
+
+__all__ = ["build_report", "typst_source"]
+
+_CITATION = (
+    "Ren, Ding, Ma, \"A structure-improved extended state observer based control with "
+    "application to an omnidirectional mobile robot\", ISA Transactions 2020"
+)
+_PKGS = ("omr_freq", "control", "numpy", "scipy", "sympy", "matplotlib", "typst")
+
+
+def _s(text: object) -> str:
+    """Plain text as a typst string expression (no markup interpretation)."""
+    t = str(text).replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
+    return f'#"{t}"'
+
+
+def _cell(text: object) -> str:
+    return f"[{_s(text)}]"
+
+
+def _num(x: float, digits: int = 4) -> str:
+    return f"{x:.{digits}g}"
+
+
+def _table(header: Sequence[str], rows: Iterable[Sequence[str]], columns: str | None = None,
+           raw: bool = False) -> str:
+    cols = columns or f"{len(header)}"
+    cells = ", ".join(_cell(h) for h in header)
+    body = []
+    for row in rows:
+        body.append(", ".join(f"[{c}]" if raw else _cell(c) for c in row))
+    return (
+        f"#table(columns: {cols}, inset: 4pt, stroke: 0.4pt + gray,\n"
+        f"  table.header({cells}),\n  " + ",\n  ".join(body) + ")\n"
+    )
+
+
+def _versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for p in _PKGS:
+        try:
+            out[p] = importlib.metadata.version(p)
+        except importlib.metadata.PackageNotFoundError:
+            out[p] = "not installed"
+    return out
+
+
+def _commit() -> str:
+    here = Path(__file__).resolve().parent
+    try:
+        sha = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=here, check=True,
+                             capture_output=True, text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=here, check=True, capture_output=True, text=True,
+                               timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown (not built from a git checkout)"
+    return f"{sha}{' with uncommitted changes' if dirty else ''}"
+
+
+def _verdict_mark(v: str) -> str:
+    color = {"holds": "rgb(\"#1a7f37\")", "fails": "rgb(\"#cf222e\")", "partly": "rgb(\"#9a6700\")"}
+    return f"#text(fill: {color[v]}, weight: \"bold\")[{v}]"
+
+
+def _measured_text(c: Claim) -> str:
+    return "; ".join(f"{k} = {_num(v, 5)}" for k, v in c.measured.items())
+
+
+def _ledger(claims: Sequence[Claim]) -> str:
+    rows = []
+    for c in claims:
+        rows.append([
+            _s(c.id), _s(c.source), _s(c.statement), _s(_measured_text(c)), _s(c.threshold),
+            _verdict_mark(c.verdict),
+        ])  # fmt: skip
+    table = _table(["id", "source", "paper's statement", "computed", "threshold", "verdict"],
+                   rows, columns="(auto, auto, 1.6fr, 1.6fr, 1.2fr, auto)", raw=True)
+    notes = "\n".join(f"- *{c.id}* ({c.verdict}): {_s(c.explanation)}" for c in claims)
+    return f"#set text(size: 7.5pt)\n{table}\n#set text(size: 10pt)\n\n{notes}\n"
+
+
+def _math(expr: object) -> str:
+    return f"$ {to_typst(expr)} $"  # type: ignore[arg-type]
+
+
+def _derivations() -> str:
+    parts = []
+    for name in OBSERVERS:
+        d = derive(name)
+        sp_ = d.spec
+        real = d.realization_wo
+        eqs = " \\ ".join(
+            f"dot({to_typst(xh)}) &= {to_typst(eq)}" for xh, eq in zip(sp_.estimates,
+                                                                      sp_.equations, strict=True)
+        )
+        parts.append(f"""
+=== {sp_.title} ({sp_.source}), driven by {_s(sp_.measured_label)}
+Observer as printed (estimates hat, errors tilde):
+$ {eqs} $
+Error dynamics $dot(tilde(x)) = A tilde(x) + E dot(F)$ derived from them:
+$ A = {to_typst(d.error_A)}, quad E = {to_typst(d.error_E)} $
+Characteristic polynomial, general gains and bandwidth gains:
+$ det(lambda I - A) = {to_typst(d.char_poly)} = {to_typst(d.char_poly_wo)} $
+Disturbance transfer function (compare Eqs. 33-36):
+$ hat(F)/F = {to_typst(d.disturbance_tf)} = {to_typst(d.disturbance_tf_wo)} $
+Realization from measured signals only, states {_s(", ".join(map(str, real.states)))},
+inputs $[y, tau]$, output $hat(F)$:
+$ A_r = {to_typst(real.A)}, quad B_r = {to_typst(real.B)}, quad C_r = {to_typst(real.C)},
+  quad D_r = {to_typst(real.D)} $
+Measured signal to $hat(F)$ (the noise path) and input to $hat(F)$:
+$ hat(F)/Y = {to_typst(d.measurement_tf_wo)}, quad hat(F)/T = {to_typst(d.input_tf_wo)} $
+""")
+    return "\n".join(parts)
+
+
+def _params_table(p: RobotParams) -> str:
+    rows = [
+        ["m", _num(p.m), "kg"], ["Iv", _num(p.Iv), "kg m^2"], ["r", _num(p.r), "m"],
+        ["L0", _num(p.L0), "m"], ["I0", _num(p.I0), "kg m^2"], ["b0", _num(p.b0), "N m s/rad"],
+        ["kb", _num(p.kb), "V s/rad"], ["kt", _num(p.kt), "N m/A"], ["Ra", _num(p.Ra), "Ohm"],
+        ["n", _num(p.n), "-"], ["p0 = n^2 I0/r^2", _num(p.p0, 6), "kg"],
+        ["p1 = n^2/r^2 (b0 + kt kb/Ra)", _num(p.p1, 6), "N s/m"],
+        ["p2 = n kt/(r Ra)", _num(p.p2, 6), "N/V"],
+    ] + [[f"M_{c}", _num(p.M_channel(c), 6), "kg" if c != "theta" else "kg m^2"]
+         for c in CHANNELS]  # fmt: skip
+    return _table(["parameter", "value", "unit"], rows, columns="(auto, auto, auto)")
+
+
+def _frequency_table(cmp: FrequencyComparison) -> str:
+    rows = []
+    for n in OBSERVERS:
+        r = cmp[n]
+        rows.append([
+            n.upper(), _num(r.bandwidth, 5), f"{r.hf_slope_db_dec:.2f}", f"{r.hf_phase_limit_deg:g}",
+            f"{r.phase_at(10 * cmp.wo):.2f}", _num(r.step.rise_time, 4),
+            _num(r.step.settling_time, 4), f"{r.step.overshoot_pct:.2f}",
+            f"{_num(r.noise_hf_gain, 4)} {r.noise_unit}",
+        ])  # fmt: skip
+    return _table(
+        ["observer", "-3 dB bandwidth (rad/s)", "HF slope (dB/dec)", "HF phase limit (deg)",
+         f"phase at {10 * cmp.wo:g} rad/s (deg)", "rise 10-90 % (s)", "settling 2 % (s)",
+         "overshoot (%)", "noise gain at 100 wo"],
+        rows,
+    )  # fmt: skip
+
+
+def typst_source(fig_paths: dict[str, str], claims: Sequence[Claim], cmp: FrequencyComparison,
+                 params: RobotParams) -> str:
+    """The typst document for already computed results and figure files (relative paths)."""
+    v = _versions()
+    counts = {k: sum(c.verdict == k for c in claims) for k in ("holds", "partly", "fails")}
+    built = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    version_rows = [[k, val] for k, val in v.items()] + [["commit", _commit()], ["built", built]]
+    seso = derive("seso")
+    return f"""
+#set document(title: "omr_freq report")
+#set page(paper: "a4", margin: (x: 2cm, y: 2cm), numbering: "1")
+#set text(size: 10pt)
+#set heading(numbering: "1.1")
+#set par(justify: true)
+#show link: underline
+
+#align(center)[
+  #text(size: 17pt, weight: "bold")[omr_freq: the SESO paper, computed and checked]
+  #v(2pt)
+  {_s(_CITATION)}
+  #v(2pt)
+  #text(size: 9pt)[{_s(f"omr_freq {v['omr_freq']}, commit {_commit()}, built {built}")}]
+]
+
+#block(fill: luma(245), inset: 8pt, radius: 3pt)[
+*Ledger summary:* {counts['holds']} claims hold, {counts['partly']} partly, {counts['fails']} fail
+(observer bandwidth $omega_o = {cmp.wo:g}$ rad/s). Every number below is computed from the model
+when this report is built; no expected value is typed in.
+]
+
+= What the paper claims
+The paper compares three extended state observers for a three-wheeled omnidirectional robot:
+the traditional ESO (TESO, driven by the posture error), a reduced-order ESO (RESO, driven by the
+velocity error) and the structure-improved ESO (SESO, whose second equation is driven by the
+disturbance-estimation error). In the frequency domain (Sec. 4.1, Fig. 5) it claims that SESO has
+the lowest high-frequency attenuation (the fastest response, at the price of noise tolerance), that
+it reduces the phase lag by more than 60 % against TESO at high frequency, and (Eq. 15) that its
+error dynamics have both poles at $-omega_o$. Section @ledger holds each claim with our numbers.
+
+= Robot parameters (Sec. 4.2)
+{_params_table(params)}
+
+= Derivations (SymPy, from the observer equations)
+Each observer is given to SymPy only as the equations of Sec. 3.1; the error dynamics, the
+characteristic polynomials and all transfer functions below are derived, once with general gains
+and once with the bandwidth gains. All gain matrices are diagonal, so each channel $j$ is one scalar
+system with inertia $M = M_j$.
+{_derivations()}
+
+=== How the three relate
+For every observer the derivation gives $hat(F)/T = Q(s)$ and $hat(F)/Y = -M s^k Q(s)$, with $k$ the
+number of integrations from force to the measured signal, so each observer computes
+$ hat(F) = Q(s) (tau - M s^k y), quad Q_"TESO" = (omega_o/(s + omega_o))^3, quad
+  Q_"RESO" = (omega_o/(s + omega_o))^2, quad Q_"SESO" = omega_o/(s + omega_o): $
+a low-pass filter of the inverse-dynamics force. They differ only in the filter's order. With
+bandwidth gains SESO's realization has exactly RESO's state matrices and adds a direct
+feed-through of the velocity innovation, $D_r = {to_typst(seso.realization_wo.D)}$: this is why its
+noise gain does not roll off.
+
+= Frequency domain (Fig. 5 and beyond)
+#figure(image("{fig_paths['bode']}", width: 88%),
+  caption: [Bode diagrams of $F -> hat(F)$ at $omega_o = {cmp.wo:g}$ rad/s (Fig. 5). Phase unwrapped
+  from the poles and zeros.])
+{_frequency_table(cmp)}
+The -3 dB bandwidth is the first frequency where $|G|$ is $1/sqrt(2)$ of its DC value. Step metrics
+use an explicit horizon of $30/omega_o$.
+#figure(image("{fig_paths['reduction']}", width: 80%),
+  caption: [Phase-lag reduction against TESO. With all poles at $-omega_o$ the lag is
+  $k arctan(omega/omega_o)$, so the reductions are constant: 1 - 1/3 for SESO, 1 - 2/3 for RESO.])
+#figure(image("{fig_paths['step']}", width: 80%),
+  caption: [Response of $hat(F)$ to a unit step of $F$; dots mark the 10-90 % rise times.])
+#figure(image("{fig_paths['sweep']}", width: 80%),
+  caption: [Bandwidth and phase at 10 rad/s as functions of $omega_o$: the ordering holds for every
+  $omega_o$.])
+
+== Noise sensitivity: the drawback the paper names but does not quantify
+#figure(image("{fig_paths['noise']}", width: 100%),
+  caption: [Measurement noise to $hat(F)$. Left: noise on the signal each observer is driven by
+  (position for TESO, velocity for RESO and SESO). Right: position noise with velocity formed as
+  $s q$.])
+SESO's noise gain tends to $M omega_o$ = {_num(cmp['seso'].noise_hf_gain, 4)} N s/m at high
+frequency (a constant: white velocity noise passes unattenuated into $hat(F)$), while TESO's and
+RESO's fall at -20 dB/decade. If velocity is formed by differentiating position, SESO's gain to
+position noise grows without bound (+20 dB/decade); a real robot needs the velocity filter the
+paper's experiments used, and the comparison at equal noise is left to a later chapter.
+
+= Claims ledger <ledger>
+{_ledger(claims)}
+
+= Build
+{_table(["item", "value"], version_rows, columns="(auto, auto)")}
+"""
+
+
+def build_report(out: str | Path = "reports/omr_freq_report.pdf", wo: float = 5.0,
+                 progress: Callable[[str], None] | None = None) -> Path:
+    """Compute everything, draw the figures and write the PDF report to ``out`` atomically.
+
+    Parameters
+    ----------
+    out
+        Destination path of the PDF.
+    wo
+        Observer bandwidth in rad/s for the comparison (the paper's Fig. 5 uses 5).
+    progress
+        Called with a short message at each stage (the CLI prints them).
+
+    Raises
+    ------
+    ParameterError
+        If ``out`` cannot be written or ``wo`` is invalid.
+    ReportError
+        If typst fails; no file is left at ``out``.
+    """
+    import typst
+
+    out = check_writable(out)
+    wo = check_wo(wo)
+    say = progress or (lambda _msg: None)
+    params = RobotParams()
+    say("deriving and analysing the observers")
+    cmp = compare(wo, params=params)
+    sweep = sweep_wo(np.logspace(-1, 3, 25), params=params)
+    say("evaluating the claims ledger")
+    claims = evaluate_claims(wo)
+    say("drawing figures")
+    figs = {
+        "bode": figures.bode_comparison(cmp),
+        "reduction": figures.phase_lag_reduction(cmp),
+        "step": figures.step_comparison(cmp),
+        "noise": figures.noise_gain(cmp),
+        "sweep": figures.wo_sweep(sweep),
+    }
+    with tempfile.TemporaryDirectory(prefix="omr_freq_report_") as tmp:
+        tmpdir = Path(tmp)
+        paths = {}
+        for key, fig in figs.items():
+            figures.save(fig, tmpdir / f"{key}.svg")
+            paths[key] = f"{key}.svg"
+        src = tmpdir / "report.typ"
+        src.write_text(typst_source(paths, claims, cmp, params), encoding="utf-8")
+        say("compiling the PDF with typst")
+        with atomic_path(out) as tmp_pdf:
+            try:
+                typst.compile(str(src), output=str(tmp_pdf), root=str(tmpdir))
+            except Exception as exc:  # typst raises its own error types
+                raise ReportError(f"typst could not compile the report: {exc}") from exc
+    return out

@@ -1,0 +1,107 @@
+"""The frequency-domain claims ledger: ids, structure, and numbers recomputed independently."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from omr_freq import claims
+from omr_freq.errors import ParameterError
+from omr_freq.lti import disturbance_tf
+
+FREQ_IDS = (
+    "fig5-lowest-hf-attenuation",
+    "fig5-phase-lag-reduction",
+    "bandwidth-ordering",
+    "eq15-seso-poles",
+)
+
+
+@pytest.fixture(scope="module")
+def ledger() -> dict[str, claims.Claim]:
+    return {c.id: c for c in claims.evaluate_claims(5.0)}
+
+
+def test_issue_ids_present(ledger):
+    missing = set(FREQ_IDS) - set(ledger)
+    assert not missing, f"ledger lacks the contracted claim ids {missing}"
+
+
+def test_every_claim_well_formed(ledger):
+    for c in ledger.values():
+        assert c.verdict in claims.VERDICTS, f"{c.id}: verdict {c.verdict!r}"
+        assert c.measured, f"{c.id}: no computed numbers"
+        assert c.statement and c.source and c.threshold, f"{c.id}: empty text field"
+        d = c.to_dict()
+        assert set(d) == {"id", "source", "statement", "measured", "threshold", "verdict",
+                          "explanation"}, f"{c.id}: JSON keys {sorted(d)}"
+
+
+def test_bandwidth_claim_numbers_match_analytic(ledger):
+    """The user's named claim: keys in rad/s equal wo sqrt(2^(1/k) - 1), k = 3, 2, 1."""
+    m = ledger["bandwidth-ordering"].measured
+    for name, k in (("teso", 3), ("reso", 2), ("seso", 1)):
+        expected = 5.0 * math.sqrt(2 ** (1 / k) - 1)
+        assert m[f"bandwidth_{name}"] == pytest.approx(expected, rel=1e-9), (
+            f"bandwidth_{name} = {m[f'bandwidth_{name}']} rad/s, analytic {expected}"
+        )
+    assert m["bandwidth_teso"] < m["bandwidth_reso"] < m["bandwidth_seso"]
+    assert ledger["bandwidth-ordering"].verdict == "holds"
+
+
+def test_phase_lag_claim_matches_pole_angles(ledger):
+    """The user's named claim: reduction_pct from the phase law -k atan(w/wo) at the grid's top."""
+    c = ledger["fig5-phase-lag-reduction"]
+    w = c.measured["omega_rad_s"]
+    lag_teso, lag_seso = 3 * math.atan(w / 5.0), math.atan(w / 5.0)
+    expected = 100 * (1 - lag_seso / lag_teso)
+    assert c.measured["reduction_pct"] == pytest.approx(expected, abs=1e-9), (
+        f"reduction_pct {c.measured['reduction_pct']} vs pole-angle value {expected}"
+    )
+    assert c.measured["reduction_pct"] > 60.0 and c.verdict == "holds"
+
+
+def test_attenuation_claim_matches_python_control(ledger):
+    m = ledger["fig5-lowest-hf-attenuation"].measured
+    for name in ("teso", "reso", "seso"):
+        g = disturbance_tf(name, 5.0)
+        att = -20 * np.log10(abs(complex(np.asarray(g(1j * 50.0)).reshape(()))))
+        # The ledger interpolates on a 200-points-per-decade grid: about 1e-3 dB of slack.
+        assert m[f"attenuation_db_{name}"] == pytest.approx(att, abs=5e-3), (
+            f"{name}: ledger {m[f'attenuation_db_{name}']} dB vs python-control {att} dB"
+        )
+
+
+def test_seso_poles_claim(ledger):
+    c = ledger["eq15-seso-poles"]
+    assert c.measured["symbolic_match"] == 1.0
+    assert c.measured["pole_1_re"] == pytest.approx(-5.0, abs=1e-6)
+    assert c.verdict == "holds"
+
+
+@pytest.mark.parametrize("wo", [0.3, 20.0, 400.0])
+def test_claims_recomputed_for_other_wo(wo):
+    by_id = {c.id: c for c in claims.evaluate_claims(wo)}
+    assert by_id["bandwidth-ordering"].measured["bandwidth_seso"] == pytest.approx(wo, rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "exc", "match"),
+    [
+        ({"claim_id": "no-such-claim"}, ParameterError, "unknown claim id"),
+        ({"claim_id": "eq15-seso-poles", "wo": -1.0}, ParameterError, "`wo`"),
+        ({"claim_id": "eq15-seso-poles", "wo": float("nan")}, ParameterError, "`wo`"),
+    ],
+)
+def test_bad_input(kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        claims.evaluate_claim(**kwargs)
+
+
+def test_claim_validates():
+    with pytest.raises(ParameterError, match="verdict"):
+        claims.Claim(id="x", source="s", statement="t", verdict="maybe")  # type: ignore[arg-type]
+    with pytest.raises(ParameterError, match="not finite"):
+        claims.Claim(id="x", source="s", statement="t", measured={"a": float("nan")})

@@ -1,0 +1,86 @@
+"""The ``omr-freq`` command through ``main(argv)``: outputs, JSON contract and bad input."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from omr_freq.cli import main
+
+
+def test_claims_json_contract(capsys):
+    assert main(["claims", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert list(data) == ["claims"]
+    keys = {"id", "source", "statement", "measured", "threshold", "verdict", "explanation"}
+    for c in data["claims"]:
+        assert set(c) == keys, f"claim {c.get('id')}: keys {sorted(c)}"
+        assert all(isinstance(v, float) for v in c["measured"].values()), c["id"]
+    ids = {c["id"] for c in data["claims"]}
+    assert {"fig5-phase-lag-reduction", "bandwidth-ordering"} <= ids
+
+
+def test_claims_text(capsys):
+    assert main(["claims"]) == 0
+    out = capsys.readouterr().out
+    assert "bandwidth-ordering" in out and "holds" in out
+
+
+@pytest.mark.parametrize("observer", ["teso", "reso", "seso"])
+def test_tf_formats(observer, capsys):
+    assert main(["tf", observer]) == 0
+    assert "disturbance_tf: " in capsys.readouterr().out
+    assert main(["tf", observer, "--wo", "5", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["observer"] == observer and data["wo"] == 5.0
+    assert "omega_o" not in data["disturbance_tf"], "wo was not substituted"
+    assert main(["tf", observer, "--latex"]) == 0
+    assert "\\frac" in capsys.readouterr().out
+
+
+def test_tf_exact_substitution(capsys):
+    assert main(["tf", "teso", "--wo", "5", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["disturbance_tf"] == "125/(s + 5)**3"
+
+
+@pytest.mark.parametrize("suffix", [".png", ".svg", ".pdf"])
+def test_bode_writes(tmp_path, suffix, capsys):
+    out = tmp_path / f"bode{suffix}"
+    assert main(["bode", "--wo", "5", "--out", str(out)]) == 0
+    assert out.stat().st_size > 1000
+    assert list(tmp_path.iterdir()) == [out], "temporary files left behind"
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["tf", "foo"], "invalid choice: 'foo'"),
+        (["bode", "--wo", "-5"], "`--wo` must be a positive finite number in rad/s, got '-5'"),
+        (["bode", "--wo", "nan"], "got 'nan'"),
+        (["bode", "--wo", "abc"], "got 'abc'"),
+        (["claims", "--wo", "0"], "`--wo`"),
+        (["bode", "--out", "/nonexistent-dir/b.png"], "does not exist"),
+        (["bode", "--out", "b.txt"], "must end in .png, .svg, .pdf"),
+        (["report", "--out", "r.png"], "must end in .pdf"),
+        (["frobnicate"], "invalid choice"),
+        ([], "required"),
+    ],
+)
+def test_bad_input_exits_2(argv, match, capsys):
+    assert main(argv) == 2, f"{argv} did not exit 2"
+    err = capsys.readouterr().err
+    assert match in err, f"{argv}: stderr {err!r}"
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, f"{argv}: more than one line: {err!r}"
+
+
+def test_unwritable_out(capsys):
+    # /proc accepts no new files, for root too.
+    assert main(["bode", "--out", "/proc/omr_freq_bode.png"]) == 2
+    assert "not writable" in capsys.readouterr().err
+
+
+def test_out_is_directory(tmp_path, capsys):
+    assert main(["bode", "--out", str(tmp_path)]) == 2
+    assert "directory" in capsys.readouterr().err
