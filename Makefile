@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv test report lint bench clean
+.PHONY: venv test report lint clean
 
 venv: $(STAMP)
 
@@ -19,14 +19,11 @@ test: $(STAMP)
 	$(BIN)/python -m pytest --nbmake tests notebooks
 
 lint: $(STAMP)
-	$(BIN)/ruff check omr_freq tests notebooks benchmarks
-	$(BIN)/ruff format --check omr_freq tests benchmarks
+	$(BIN)/ruff check omr_freq tests notebooks
+	$(BIN)/ruff format --check omr_freq tests
 
 report: $(STAMP)
 	$(BIN)/omr-freq report --out reports/omr_freq_report.pdf
-
-bench: $(STAMP)
-	$(BIN)/python benchmarks/run.py
 
 clean:
 	rm -rf $(VENV) reports/*.pdf reports/*.json .pytest_cache

@@ -1,8 +1,8 @@
 """The paper's claims as data, each evaluated from the model every time it is asked for.
 
-A :class:`Claim` carries the paper's statement, the numbers computed here, the threshold that decides
-the verdict and the verdict itself. Nothing is stored: :func:`evaluate_claims` recomputes every number
-from the derivation and the LTI objects.
+A :class:`Claim` carries the paper's statement, the numbers computed here, the threshold that
+decides the verdict and the verdict itself. Nothing is stored: :func:`evaluate_claims` recomputes
+every number from the derivation and the LTI objects.
 """
 
 from __future__ import annotations

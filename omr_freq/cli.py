@@ -53,16 +53,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     t = sub.add_parser("tf", help="print an observer's derived transfer functions")
     t.add_argument("observer", choices=OBSERVERS)
-    t.add_argument("--wo", type=_wo, default=None,
-                   help="substitute this observer bandwidth in rad/s (default: keep wo symbolic)")
+    t.add_argument(
+        "--wo",
+        type=_wo,
+        default=None,
+        help="substitute this observer bandwidth in rad/s (default: keep wo symbolic)",
+    )
     fmt = t.add_mutually_exclusive_group()
     fmt.add_argument("--json", action="store_true", help="print as JSON")
     fmt.add_argument("--latex", action="store_true", help="print LaTeX")
 
     b = sub.add_parser("bode", help="draw the Bode comparison of Fig. 5")
     b.add_argument("--wo", type=_wo, default=5.0, help="observer bandwidth in rad/s (default 5)")
-    b.add_argument("--out", type=Path, default=Path("bode.png"),
-                   help="output file; format from the suffix: .png, .svg or .pdf")
+    b.add_argument(
+        "--out",
+        type=Path,
+        default=Path("bode.png"),
+        help="output file; format from the suffix: .png, .svg or .pdf",
+    )
 
     r = sub.add_parser("report", help="build the PDF report")
     r.add_argument("--out", type=Path, default=Path("reports/omr_freq_report.pdf"))

@@ -53,38 +53,40 @@ class ReportError(OmrFreqError, RuntimeError):
     """The PDF report could not be built; no partial file is left behind."""
 
 
-def check_positive(name: str, value: object, unit: str = "") -> float:
-    """Return ``value`` as a float if it is a positive finite number, else raise.
+def check_positive(name: str, value: object, unit: str = "", allow_zero: bool = False) -> float:
+    """Return ``value`` as a float if it is a positive (or, with ``allow_zero``, non-negative)
+    finite real number, else raise.
 
     Parameters
     ----------
     name
         The argument's name, shown in backticks in the message.
     value
-        The value to check.
+        The value to check: a Python or NumPy real number (``bool`` is refused).
     unit
         Unit for the message (for example ``"rad/s"``).
+    allow_zero
+        Accept 0 as well.
 
     Raises
     ------
     ParameterError
-        If ``value`` is not a real, finite, strictly positive number.
+        If ``value`` is not a real, finite number in the allowed range.
     """
-    unit_txt = f" in {unit}" if unit else ""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        try:
-            import numpy as np
+    import numpy as np
 
-            if not isinstance(value, np.integer | np.floating):
-                raise TypeError
-        except TypeError:
-            raise ParameterError(
-                f"`{name}` must be a positive finite number{unit_txt}, got {value!r} "
-                f"of type {type(value).__name__}"
-            ) from None
-    fvalue = float(value)  # type: ignore[arg-type]
-    if not math.isfinite(fvalue) or fvalue <= 0.0:
-        raise ParameterError(f"`{name}` must be a positive finite number{unit_txt}, got {fvalue!r}")
+    kind = "non-negative" if allow_zero else "positive"
+    unit_txt = f" in {unit}" if unit else ""
+    if isinstance(value, bool | np.bool_) or not isinstance(
+        value, int | float | np.integer | np.floating
+    ):
+        raise ParameterError(
+            f"`{name}` must be a {kind} finite number{unit_txt}, got {value!r} "
+            f"of type {type(value).__name__}"
+        )
+    fvalue = float(value)
+    if not math.isfinite(fvalue) or fvalue < 0.0 or (fvalue == 0.0 and not allow_zero):
+        raise ParameterError(f"`{name}` must be a {kind} finite number{unit_txt}, got {fvalue!r}")
     return fvalue
 
 

@@ -1,4 +1,6 @@
-"""Figures: computed results in, a matplotlib ``Figure`` out. Nothing here computes a model quantity.
+"""Figures: computed results in, a matplotlib ``Figure`` out.
+
+Nothing here computes a model quantity.
 
 Each function takes a result object from :mod:`omr_freq.frequency`, draws on fresh axes (or on
 ``axes`` given by the caller, for composition) and returns the Figure; none calls ``plt.show()``.
@@ -34,8 +36,9 @@ LABELS = {"teso": "TESO", "reso": "RESO", "seso": "SESO"}
 _STYLES = {"teso": "-", "reso": "--", "seso": "-."}
 
 
-def _axes(axes: Sequence[Axes] | Axes | None, n: int, figsize: tuple[float, float],
-          sharex: bool = True) -> tuple[Figure, list[Axes]]:
+def _axes(
+    axes: Sequence[Axes] | Axes | None, n: int, figsize: tuple[float, float], sharex: bool = True
+) -> tuple[Figure, list[Axes]]:
     if axes is None:
         fig = Figure(figsize=figsize, layout="constrained")
         axs = fig.subplots(n, 1, sharex=sharex, squeeze=False)[:, 0]
@@ -62,18 +65,19 @@ def bode_comparison(cmp: FrequencyComparison, axes: Sequence[Axes] | None = None
         ax.set_xscale("log")
         ax.grid(True, which="both", alpha=0.3)
         ax.axvline(cmp.wo, color="0.5", lw=0.8, ls=":")
-    ax_m.set_ylabel("Magnitude |F^/F| (dB)")
+    ax_m.set_ylabel(r"Magnitude $|\hat F/F|$ (dB)")
     ax_m.set_ylim(bottom=max(ax_m.get_ylim()[0], -150))
     ax_m.legend(loc="lower left")
-    ax_m.set_title(f"F -> F^ of the three observers, wo = {cmp.wo:g} rad/s")
+    ax_m.set_title(rf"$F \to \hat F$ of the three observers, $\omega_o$ = {cmp.wo:g} rad/s")
     ax_p.set_ylabel("Phase (deg, unwrapped)")
     ax_p.set_yticks(np.arange(-270, 1, 45))
     ax_p.set_xlabel("Frequency (rad/s)")
     return fig
 
 
-def phase_lag_reduction(cmp: FrequencyComparison, axes: Axes | None = None,
-                        threshold_pct: float = 60.0) -> Figure:
+def phase_lag_reduction(
+    cmp: FrequencyComparison, axes: Axes | None = None, threshold_pct: float = 60.0
+) -> Figure:
     """Phase-lag reduction of RESO and SESO against TESO, with the paper's 60 % line."""
     fig, (ax,) = _axes(axes, 1, (6.4, 3.2))
     for name, red in cmp.reduction_pct.items():
@@ -93,14 +97,19 @@ def step_comparison(cmp: FrequencyComparison, axes: Axes | None = None) -> Figur
     fig, (ax,) = _axes(axes, 1, (6.4, 3.4))
     for name, r in cmp.observers.items():
         _line(ax, name, r.step.t, r.step.y)
-        ax.plot([r.step.rise_time], [np.interp(r.step.rise_time, r.step.t, r.step.y)], "o",
-                color=COLORS[name], ms=4)
+        ax.plot(
+            [r.step.rise_time],
+            [np.interp(r.step.rise_time, r.step.t, r.step.y)],
+            "o",
+            color=COLORS[name],
+            ms=4,
+        )
     horizon = max(r.step.settling_time for r in cmp.observers.values()) * 1.5
     ax.set_xlim(0, horizon)
     ax.axhline(1.0, color="0.5", lw=0.8, ls=":")
     ax.grid(True, alpha=0.3)
     ax.set_xlabel("Time (s)")
-    ax.set_ylabel("F^ / F (unit step of F)")
+    ax.set_ylabel(r"$\hat F$ / F (unit step of F)")
     ax.legend(loc="lower right")
     return fig
 
@@ -115,17 +124,23 @@ def noise_gain(cmp: FrequencyComparison, axes: Sequence[Axes] | None = None) -> 
     ax_y, ax_q = axs
     for name, r in cmp.observers.items():
         unit = "N/m, q" if name == "teso" else "N s/m, q'"
-        ax_y.plot(r.omega, 20 * np.log10(r.noise_magnitude), color=COLORS[name],
-                  linestyle=_STYLES[name], label=f"{LABELS[name]} ({unit})", lw=1.6)
+        ax_y.plot(
+            r.omega,
+            20 * np.log10(r.noise_magnitude),
+            color=COLORS[name],
+            linestyle=_STYLES[name],
+            label=f"{LABELS[name]} ({unit})",
+            lw=1.6,
+        )
         _line(ax_q, name, r.omega, 20 * np.log10(r.position_noise_magnitude))
     for ax in (ax_y, ax_q):
         ax.set_xscale("log")
         ax.grid(True, which="both", alpha=0.3)
         ax.set_xlabel("Frequency (rad/s)")
-    ax_y.set_ylabel("|measured signal -> F^| (dB)")
+    ax_y.set_ylabel(r"|measured signal $\to \hat F$| (dB)")
     ax_y.set_title("Noise on the signal each observer uses", fontsize=9)
-    ax_q.set_ylabel("|position noise -> F^| (dB re N/m)")
-    ax_q.set_title("Position noise, velocity formed as s q", fontsize=9)
+    ax_q.set_ylabel(r"|position noise $\to \hat F$| (dB re N/m)")
+    ax_q.set_title(r"Position noise, velocity formed as $s\,q$", fontsize=9)
     ax_y.legend(fontsize=8, loc="lower right")
     ax_q.legend(fontsize=8, loc="upper left")
     return fig
@@ -142,7 +157,7 @@ def wo_sweep(sweep: WoSweep, axes: Sequence[Axes] | None = None) -> Figure:
     ax_b.set_ylabel("-3 dB bandwidth (rad/s)")
     ax_b.legend()
     ax_p.set_ylabel(f"Phase at {sweep.omega_ref:g} rad/s (deg)")
-    ax_p.set_xlabel("Observer bandwidth wo (rad/s)")
+    ax_p.set_xlabel(r"Observer bandwidth $\omega_o$ (rad/s)")
     for ax in (ax_b, ax_p):
         ax.grid(True, which="both", alpha=0.3)
     return fig

@@ -1,8 +1,10 @@
 """Frequency-domain analysis of the observers: Bode data with unwrapped phase, bandwidth,
-high-frequency attenuation, phase-lag reduction, step responses, noise gains, and sweeps over ``wo``.
+high-frequency attenuation, phase-lag reduction, step responses, noise gains, and sweeps over
+``wo``.
 
 Phase is computed from the poles and zeros (each factor's angle is continuous in omega), so it never
-wraps; :func:`unwrapped_phase_deg` can also unwrap python-control's wrapped phase on a dense grid, and
+wraps; :func:`unwrapped_phase_deg` can also unwrap python-control's wrapped phase on a dense grid,
+and
 the tests hold the two against each other.
 """
 
@@ -46,8 +48,16 @@ def default_omega(
 ) -> F64:
     """A log grid around ``wo`` in rad/s, dense enough for phase unwrapping."""
     wo = check_wo(wo)
-    n = int((decades_below + decades_above) * points_per_decade) + 1
-    return np.logspace(np.log10(wo) - decades_below, np.log10(wo) + decades_above, n)
+    below = check_positive("decades_below", decades_below, "decades", allow_zero=True)
+    above = check_positive("decades_above", decades_above, "decades", allow_zero=True)
+    per = check_positive("points_per_decade", points_per_decade)
+    n = int((below + above) * per) + 1
+    if n < 2:
+        raise ParameterError(
+            "`decades_below + decades_above` and `points_per_decade` must give a grid of at "
+            f"least 2 points, got {n}"
+        )
+    return np.logspace(np.log10(wo) - below, np.log10(wo) + above, n)
 
 
 def _omega(omega: ArrayLike) -> F64:
@@ -106,9 +116,11 @@ def relative_degree(sys: ct.TransferFunction) -> int:
 def bandwidth_3db(sys: ct.LTI, omega_max: float = 1e8) -> float:
     """First frequency in rad/s at which |G| falls 3.0103 dB (a factor 1/sqrt 2) below |G(0)|.
 
-    This is python-control's definition of ``bandwidth()``; solved here to machine precision by
-    bracketing on a log grid and refining with Brent's method.
+    python-control's ``bandwidth()`` uses exactly -3 dB by default (0.2 % lower); ours is the
+    half-power point, solved to machine precision by bracketing on a log grid and refining with
+    Brent's method.
     """
+    omega_max = check_positive("omega_max", omega_max, "rad/s")
     g0 = abs(complex(np.asarray(sys(0j)).reshape(())))
     target = g0 / np.sqrt(2.0)
     grid = np.logspace(-8, np.log10(omega_max), 2000)
@@ -174,6 +186,8 @@ def step_metrics(sys: ct.LTI, horizon: float, n_points: int = 4001) -> StepMetri
     An explicit horizon avoids python-control choosing one too short for repeated poles.
     """
     horizon = check_positive("horizon", horizon, "s")
+    if isinstance(n_points, bool) or not isinstance(n_points, int | np.integer) or n_points < 11:
+        raise ParameterError(f"`n_points` must be an integer of at least 11, got {n_points!r}")
     t = np.linspace(0.0, horizon, n_points)
     resp = ct.step_response(sys, T=t)
     yv = np.asarray(resp.outputs).reshape(t.shape)

@@ -1,4 +1,5 @@
-"""Output files are written whole or not at all: to a temporary file beside the target, then renamed."""
+"""Output files are written whole or not at all: to a temporary file beside the target, then
+renamed."""
 
 from __future__ import annotations
 
@@ -13,8 +14,9 @@ from .errors import ParameterError
 __all__ = ["atomic_path", "check_writable"]
 
 
-def check_writable(path: str | Path, name: str = "out",
-                   suffixes: tuple[str, ...] | None = None) -> Path:
+def check_writable(
+    path: str | Path, name: str = "out", suffixes: tuple[str, ...] | None = None
+) -> Path:
     """Return ``path`` if a file can be created there, else raise :class:`ParameterError`.
 
     Parameters
@@ -28,15 +30,14 @@ def check_writable(path: str | Path, name: str = "out",
     """
     p = Path(path)
     if suffixes is not None and p.suffix.lower() not in suffixes:
-        raise ParameterError(
-            f"`{name}` must end in {', '.join(suffixes)}, got {str(p)!r}"
-        )
+        raise ParameterError(f"`{name}` must end in {', '.join(suffixes)}, got {str(p)!r}")
     parent = p.parent if str(p.parent) else Path(".")
     if p.is_dir():
         raise ParameterError(f"`{name}` must be a file path, got the directory {str(p)!r}")
     if not parent.is_dir():
         raise ParameterError(
-            f"`{name}`: the directory {str(parent)!r} does not exist; create it or choose another path"
+            f"`{name}`: the directory {str(parent)!r} does not exist; "
+            "create it or choose another path"
         )
     try:  # the real test of writability (os.access says yes to root everywhere)
         with tempfile.TemporaryFile(dir=parent):
@@ -57,6 +58,10 @@ def atomic_path(path: str | Path, name: str = "out") -> Iterator[Path]:
     tmp_path = Path(tmp)
     try:
         yield tmp_path
+        # mkstemp creates 0600; give the file the permissions a plain open() would.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp_path, 0o666 & ~umask)
         os.replace(tmp_path, target)
     finally:
         tmp_path.unlink(missing_ok=True)

@@ -1,6 +1,7 @@
 """The one boundary from SymPy to python-control.
 
-Every python-control object of the toolkit is built here from a :class:`~omr_freq.symbolic.Derivation`;
+Every python-control object of the toolkit is built here from a
+:class:`~omr_freq.symbolic.Derivation`;
 an expression that still holds a free symbol after substitution is refused, never guessed.
 """
 
@@ -100,7 +101,7 @@ def disturbance_tf(observer: ObserverName, wo: float) -> ct.TransferFunction:
 
 
 def disturbance_ss(observer: ObserverName, wo: float) -> ct.StateSpace:
-    """F_j -> F^_j as a ``StateSpace`` built from the error dynamics, not from the transfer function.
+    """F_j -> F^_j as a ``StateSpace`` built from the error dynamics, not from the TF.
 
     With zeta = x~ - E F the error dynamics x~' = A x~ + E F' become zeta' = A zeta + A E F and
     F^ = F + M x~_d = M zeta_d + (1 + M E_d) F; the result is the same for every M (checked in tests
@@ -167,7 +168,10 @@ def observer_ss(
 def observer_ss_mimo(
     observer: ObserverName, wo: float, params: RobotParams | None = None
 ) -> ct.StateSpace:
-    """The three-channel observer: inputs [y_x, y_y, y_theta, tau_x, tau_y, tau_theta], outputs F^."""
+    """The three-channel observer.
+
+    Inputs [y_x, y_y, y_theta, tau_x, tau_y, tau_theta], outputs [F^_x, F^_y, F^_theta].
+    """
     check_choice("observer", observer, OBSERVERS)
     parts = [observer_ss(observer, wo, params, c) for c in CHANNELS]
     A = scipy.linalg.block_diag(*(p.A for p in parts))

@@ -27,7 +27,10 @@ _SQ3_2 = np.sqrt(3.0) / 2.0
 
 
 def _vector3(name: str, value: ArrayLike) -> NDArray[np.float64]:
-    arr = np.asarray(value, dtype=float)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"`{name}` must be 3 real numbers, got {value!r}") from None
     if arr.shape != (3,):
         raise ParameterError(f"`{name}` must have shape (3,), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -63,7 +66,7 @@ def wheel_directions(theta: float) -> NDArray[np.float64]:
 
 
 def input_matrix(params: RobotParams, theta: float) -> NDArray[np.float64]:
-    """Input matrix B(theta): generalized forces tau = B u from motor voltages u (N, N, N m per V)."""
+    """Input matrix B(theta): generalized forces tau = B u from voltages u (N, N, N m per V)."""
     c, s = np.cos(theta), np.sin(theta)
     return params.p2 * np.array(
         [
@@ -75,7 +78,10 @@ def input_matrix(params: RobotParams, theta: float) -> NDArray[np.float64]:
 
 
 def input_matrix_inv(params: RobotParams, theta: float) -> NDArray[np.float64]:
-    """Closed-form B(theta)^-1 (B / p2 has orthogonal rows of norms sqrt(1.5), sqrt(1.5), sqrt(3) L0)."""
+    """Closed-form B(theta)^-1.
+
+    B / p2 has orthogonal rows of norms sqrt(1.5), sqrt(1.5) and sqrt(3) L0.
+    """
     b = input_matrix(params, theta) / params.p2
     row_norms_sq = np.array([1.5, 1.5, 3.0 * params.L0**2])
     return (b.T / row_norms_sq) / params.p2

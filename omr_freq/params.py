@@ -10,7 +10,7 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import ParameterError, check_choice, check_positive
+from .errors import check_choice, check_positive
 
 __all__ = ["CHANNELS", "OBSERVERS", "Channel", "ObserverName", "RobotParams", "check_wo"]
 
@@ -77,16 +77,11 @@ class RobotParams:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == "b0":
-                # b0 may be zero (no viscous friction) but not negative.
-                if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
-                    raise ParameterError(
-                        f"`b0` must be a non-negative finite number in N m s/rad, got {value!r}"
-                    )
-                object.__setattr__(self, f.name, float(value))
-                continue
-            object.__setattr__(self, f.name, check_positive(f.name, value, _UNITS[f.name]))
+            # b0 may be zero (no viscous friction in the gears) but not negative.
+            value = check_positive(
+                f.name, getattr(self, f.name), _UNITS[f.name], allow_zero=f.name == "b0"
+            )
+            object.__setattr__(self, f.name, value)
 
     @property
     def p0(self) -> float:
@@ -110,7 +105,7 @@ class RobotParams:
         return np.array([1.5 * p0 + self.m, 1.5 * p0 + self.m, 3.0 * p0 * self.L0**2 + self.Iv])
 
     def M_channel(self, channel: Channel) -> float:
-        """Diagonal entry M_j of the inertia matrix for one channel (``"x"``, ``"y"``, ``"theta"``)."""
+        """Diagonal entry M_j of M for ``channel`` in ``"x"``, ``"y"``, ``"theta"``."""
         check_choice("channel", channel, CHANNELS)
         return float(self.M_diag[CHANNELS.index(channel)])
 

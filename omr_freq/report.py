@@ -28,8 +28,8 @@ from .symbolic import derive, to_typst
 __all__ = ["build_report", "typst_source"]
 
 _CITATION = (
-    "Ren, Ding, Ma, \"A structure-improved extended state observer based control with "
-    "application to an omnidirectional mobile robot\", ISA Transactions 2020"
+    'Ren, Ding, Ma, "A structure-improved extended state observer based control with '
+    'application to an omnidirectional mobile robot", ISA Transactions 2020'
 )
 _PKGS = ("omr_freq", "control", "numpy", "scipy", "sympy", "matplotlib", "typst")
 
@@ -48,8 +48,12 @@ def _num(x: float, digits: int = 4) -> str:
     return f"{x:.{digits}g}"
 
 
-def _table(header: Sequence[str], rows: Iterable[Sequence[str]], columns: str | None = None,
-           raw: bool = False) -> str:
+def _table(
+    header: Sequence[str],
+    rows: Iterable[Sequence[str]],
+    columns: str | None = None,
+    raw: bool = False,
+) -> str:
     cols = columns or f"{len(header)}"
     cells = ", ".join(_cell(h) for h in header)
     body = []
@@ -74,23 +78,34 @@ def _versions() -> dict[str, str]:
 def _commit() -> str:
     here = Path(__file__).resolve().parent
     try:
-        sha = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=here, check=True,
-                             capture_output=True, text=True, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               cwd=here, check=True, capture_output=True, text=True,
-                               timeout=10).stdout.strip()
+        sha = subprocess.run(
+            ["git", "rev-parse", "--short=12", "HEAD"],
+            cwd=here,
+            check=True,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            check=True,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown (not built from a git checkout)"
     return f"{sha}{' with uncommitted changes' if dirty else ''}"
 
 
 def _verdict_mark(v: str) -> str:
-    color = {"holds": "rgb(\"#1a7f37\")", "fails": "rgb(\"#cf222e\")", "partly": "rgb(\"#9a6700\")"}
-    return f"#text(fill: {color[v]}, weight: \"bold\")[{v}]"
+    color = {"holds": 'rgb("#1a7f37")', "fails": 'rgb("#cf222e")', "partly": 'rgb("#9a6700")'}
+    return f'#text(fill: {color[v]}, weight: "bold")[{v}]'
 
 
 def _measured_text(c: Claim) -> str:
-    return "; ".join(f"{k} = {_num(v, 5)}" for k, v in c.measured.items())
+    return "\n".join(f"{k} = {_num(v, 5)}" for k, v in c.measured.items())
 
 
 def _ledger(claims: Sequence[Claim]) -> str:
@@ -100,10 +115,17 @@ def _ledger(claims: Sequence[Claim]) -> str:
             _s(c.id), _s(c.source), _s(c.statement), _s(_measured_text(c)), _s(c.threshold),
             _verdict_mark(c.verdict),
         ])  # fmt: skip
-    table = _table(["id", "source", "paper's statement", "computed", "threshold", "verdict"],
-                   rows, columns="(auto, auto, 1.6fr, 1.6fr, 1.2fr, auto)", raw=True)
+    table = _table(
+        ["id", "source", "paper's statement", "computed", "threshold", "verdict"],
+        rows,
+        columns="(1.1fr, 0.8fr, 1.7fr, 1.7fr, 1.4fr, auto)",
+        raw=True,
+    )
     notes = "\n".join(f"- *{c.id}* ({c.verdict}): {_s(c.explanation)}" for c in claims)
-    return f"#set text(size: 7.5pt)\n{table}\n#set text(size: 10pt)\n\n{notes}\n"
+    return (
+        f"#[\n#set text(size: 7pt)\n#set par(justify: false)\n{table}]\n\n"
+        f"Notes on each claim:\n\n{notes}\n"
+    )
 
 
 def _math(expr: object) -> str:
@@ -117,8 +139,8 @@ def _derivations() -> str:
         sp_ = d.spec
         real = d.realization_wo
         eqs = " \\ ".join(
-            f"dot({to_typst(xh)}) &= {to_typst(eq)}" for xh, eq in zip(sp_.estimates,
-                                                                      sp_.equations, strict=True)
+            f"dot({to_typst(xh)}) &= {to_typst(eq)}"
+            for xh, eq in zip(sp_.estimates, sp_.equations, strict=True)
         )
         parts.append(f"""
 === {sp_.title} ({sp_.source}), driven by {_s(sp_.measured_label)}
@@ -158,7 +180,8 @@ def _frequency_table(cmp: FrequencyComparison) -> str:
     for n in OBSERVERS:
         r = cmp[n]
         rows.append([
-            n.upper(), _num(r.bandwidth, 5), f"{r.hf_slope_db_dec:.2f}", f"{r.hf_phase_limit_deg:g}",
+            n.upper(), _num(r.bandwidth, 5), f"{r.hf_slope_db_dec:.2f}",
+            f"{r.hf_phase_limit_deg:g}",
             f"{r.phase_at(10 * cmp.wo):.2f}", _num(r.step.rise_time, 4),
             _num(r.step.settling_time, 4), f"{r.step.overshoot_pct:.2f}",
             f"{_num(r.noise_hf_gain, 4)} {r.noise_unit}",
@@ -171,8 +194,12 @@ def _frequency_table(cmp: FrequencyComparison) -> str:
     )  # fmt: skip
 
 
-def typst_source(fig_paths: dict[str, str], claims: Sequence[Claim], cmp: FrequencyComparison,
-                 params: RobotParams) -> str:
+def typst_source(
+    fig_paths: dict[str, str],
+    claims: Sequence[Claim],
+    cmp: FrequencyComparison,
+    params: RobotParams,
+) -> str:
     """The typst document for already computed results and figure files (relative paths)."""
     v = _versions()
     counts = {k: sum(c.verdict == k for c in claims) for k in ("holds", "partly", "fails")}
@@ -196,7 +223,7 @@ def typst_source(fig_paths: dict[str, str], claims: Sequence[Claim], cmp: Freque
 ]
 
 #block(fill: luma(245), inset: 8pt, radius: 3pt)[
-*Ledger summary:* {counts['holds']} claims hold, {counts['partly']} partly, {counts['fails']} fail
+*Ledger summary:* {counts["holds"]} claims hold, {counts["partly"]} partly, {counts["fails"]} fail
 (observer bandwidth $omega_o = {cmp.wo:g}$ rad/s). Every number below is computed from the model
 when this report is built; no expected value is typed in.
 ]
@@ -231,27 +258,27 @@ feed-through of the velocity innovation, $D_r = {to_typst(seso.realization_wo.D)
 noise gain does not roll off.
 
 = Frequency domain (Fig. 5 and beyond)
-#figure(image("{fig_paths['bode']}", width: 88%),
+#figure(image("{fig_paths["bode"]}", width: 88%),
   caption: [Bode diagrams of $F -> hat(F)$ at $omega_o = {cmp.wo:g}$ rad/s (Fig. 5). Phase unwrapped
   from the poles and zeros.])
 {_frequency_table(cmp)}
 The -3 dB bandwidth is the first frequency where $|G|$ is $1/sqrt(2)$ of its DC value. Step metrics
 use an explicit horizon of $30/omega_o$.
-#figure(image("{fig_paths['reduction']}", width: 80%),
+#figure(image("{fig_paths["reduction"]}", width: 80%),
   caption: [Phase-lag reduction against TESO. With all poles at $-omega_o$ the lag is
   $k arctan(omega/omega_o)$, so the reductions are constant: 1 - 1/3 for SESO, 1 - 2/3 for RESO.])
-#figure(image("{fig_paths['step']}", width: 80%),
+#figure(image("{fig_paths["step"]}", width: 80%),
   caption: [Response of $hat(F)$ to a unit step of $F$; dots mark the 10-90 % rise times.])
-#figure(image("{fig_paths['sweep']}", width: 80%),
+#figure(image("{fig_paths["sweep"]}", width: 80%),
   caption: [Bandwidth and phase at 10 rad/s as functions of $omega_o$: the ordering holds for every
   $omega_o$.])
 
 == Noise sensitivity: the drawback the paper names but does not quantify
-#figure(image("{fig_paths['noise']}", width: 100%),
+#figure(image("{fig_paths["noise"]}", width: 100%),
   caption: [Measurement noise to $hat(F)$. Left: noise on the signal each observer is driven by
   (position for TESO, velocity for RESO and SESO). Right: position noise with velocity formed as
   $s q$.])
-SESO's noise gain tends to $M omega_o$ = {_num(cmp['seso'].noise_hf_gain, 4)} N s/m at high
+SESO's noise gain tends to $M omega_o$ = {_num(cmp["seso"].noise_hf_gain, 4)} N s/m at high
 frequency (a constant: white velocity noise passes unattenuated into $hat(F)$), while TESO's and
 RESO's fall at -20 dB/decade. If velocity is formed by differentiating position, SESO's gain to
 position noise grows without bound (+20 dB/decade); a real robot needs the velocity filter the
@@ -265,8 +292,11 @@ paper's experiments used, and the comparison at equal noise is left to a later c
 """
 
 
-def build_report(out: str | Path = "reports/omr_freq_report.pdf", wo: float = 5.0,
-                 progress: Callable[[str], None] | None = None) -> Path:
+def build_report(
+    out: str | Path = "reports/omr_freq_report.pdf",
+    wo: float = 5.0,
+    progress: Callable[[str], None] | None = None,
+) -> Path:
     """Compute everything, draw the figures and write the PDF report to ``out`` atomically.
 
     Parameters

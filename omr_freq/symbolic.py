@@ -4,8 +4,9 @@ characteristic polynomials, disturbance and noise transfer functions, and realiz
 Nothing here is typed in as a result. Each observer is given only by the equations of Sec. 3.1 (its
 true states, their dynamics, and the observer's right-hand sides written with estimation errors, as
 printed); :func:`derive` computes everything else, first with general gain symbols, then with the
-bandwidth parameterization. All observer matrices are diagonal, so the channels decouple and one scalar
-channel with inertia ``M`` (the channel's diagonal entry of the inertia matrix) says everything.
+bandwidth parameterization. All observer matrices are diagonal, so the channels decouple and one
+scalar channel with inertia ``M`` (the channel's diagonal entry of the inertia matrix) says
+everything.
 
 ``wo`` stays symbolic here; :mod:`omr_freq.lti` is the one boundary to python-control.
 """
@@ -184,7 +185,9 @@ def observer_spec(name: str) -> ObserverSpec:
 
 @dataclass(frozen=True)
 class Realization:
-    """The observer driven only by measured signals: x_r' = A x_r + B [y, tau], F^ = C x_r + D [y, tau].
+    """The observer driven only by measured signals.
+
+    x_r' = A x_r + B [y, tau] and F^ = C x_r + D [y, tau].
 
     Attributes
     ----------
@@ -228,7 +231,7 @@ class Derivation:
     realization, realization_wo
         The observer driven by measurements only.
     measurement_tf, measurement_tf_wo
-        Measured signal -> F^ (with tau = 0): the noise path (N per m for TESO, N per m/s otherwise).
+        Measured signal -> F^ (with tau = 0): the noise path (N/m for TESO, N s/m otherwise).
     input_tf, input_tf_wo
         tau -> F^ with the measured signal held at zero.
     plant_order

@@ -9,10 +9,10 @@ import matplotlib
 # No test may open a window: select the non-interactive backend before anything imports pyplot.
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import pytest  # noqa: E402
+import matplotlib.pyplot as plt
+import pytest
 
-from omr_freq.params import RobotParams  # noqa: E402
+from omr_freq.params import RobotParams
 
 
 @pytest.fixture

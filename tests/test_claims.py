@@ -35,8 +35,15 @@ def test_every_claim_well_formed(ledger):
         assert c.measured, f"{c.id}: no computed numbers"
         assert c.statement and c.source and c.threshold, f"{c.id}: empty text field"
         d = c.to_dict()
-        assert set(d) == {"id", "source", "statement", "measured", "threshold", "verdict",
-                          "explanation"}, f"{c.id}: JSON keys {sorted(d)}"
+        assert set(d) == {
+            "id",
+            "source",
+            "statement",
+            "measured",
+            "threshold",
+            "verdict",
+            "explanation",
+        }, f"{c.id}: JSON keys {sorted(d)}"
 
 
 def test_bandwidth_claim_numbers_match_analytic(ledger):

@@ -6,13 +6,13 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
 
-from omr_freq import figures  # noqa: E402
-from omr_freq.errors import ParameterError  # noqa: E402
-from omr_freq.frequency import compare, sweep_wo  # noqa: E402
+from omr_freq import figures
+from omr_freq.errors import ParameterError
+from omr_freq.frequency import compare, sweep_wo
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,9 @@ N_RANDOM = 25
 @pytest.fixture(scope="module")
 def rng_thetas() -> np.ndarray:
     rng = np.random.default_rng(20200124)
-    return np.concatenate([[0.0, np.pi / 2, np.pi, -np.pi / 3], rng.uniform(-4 * np.pi, 4 * np.pi, N_RANDOM)])
+    return np.concatenate(
+        [[0.0, np.pi / 2, np.pi, -np.pi / 3], rng.uniform(-4 * np.pi, 4 * np.pi, N_RANDOM)]
+    )
 
 
 def _rel_err(a: np.ndarray, b: np.ndarray) -> float:
@@ -97,7 +99,11 @@ def _eval(mat: sp.Matrix, subs: dict) -> np.ndarray:
 @pytest.mark.parametrize("custom", [False, True], ids=["paper", "custom"])
 def test_derived_dynamics_equal_model(custom: bool) -> None:
     # The paper's robot, and one far from it so a coincidence of values cannot hide a wrong term.
-    p = RobotParams(m=3.0, Iv=2.0, r=0.1, L0=0.7, I0=1e-3, b0=0.01, n=10.0) if custom else RobotParams()
+    p = (
+        RobotParams(m=3.0, Iv=2.0, r=0.1, L0=0.7, I0=1e-3, b0=0.01, n=10.0)
+        if custom
+        else RobotParams()
+    )
     rd = derive_robot_dynamics()
     rng = np.random.default_rng(7)
     for theta, theta_dot in rng.uniform(-5, 5, (8, 2)):

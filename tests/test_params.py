@@ -42,7 +42,9 @@ def test_defaults_are_the_papers_values(params: RobotParams) -> None:
 
 
 def test_p0_p1_p2_against_independent_arithmetic(params: RobotParams) -> None:
-    m, r, L0, I0, b0, kb, kt, Ra, n = (PAPER[k] for k in ("m", "r", "L0", "I0", "b0", "kb", "kt", "Ra", "n"))
+    m, r, L0, I0, b0, kb, kt, Ra, n = (
+        PAPER[k] for k in ("m", "r", "L0", "I0", "b0", "kb", "kt", "Ra", "n")
+    )
     p0 = (n * n) * I0 / (r * r)
     p1 = (n * n) / (r * r) * b0 + (n * n) * kt * kb / (Ra * r * r)
     p2 = n * kt / r / Ra
@@ -119,7 +121,9 @@ BAD_ROBOT = [
 def test_robot_params_bad_input(kwargs: dict, exc: type[Exception], match: str) -> None:
     with pytest.raises(exc, match=match) as info:
         RobotParams(**kwargs)
-    assert isinstance(info.value, ValueError), "ParameterError must be caught by `except ValueError`"
+    assert isinstance(info.value, ValueError), (
+        "ParameterError must be caught by `except ValueError`"
+    )
     assert isinstance(info.value, OmrFreqError), "ParameterError must derive from OmrFreqError"
     value = next(iter(kwargs.values()))
     assert repr(float(value) if isinstance(value, float) else value) in str(info.value), (

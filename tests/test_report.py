@@ -56,8 +56,11 @@ def test_failed_build_leaves_no_file(tmp_path, monkeypatch):
 
 def test_typst_source_escapes_text():
     cmp = compare(5.0)
-    src = report.typst_source({k: f"{k}.svg" for k in ("bode", "reduction", "step", "noise",
-                                                        "sweep")},
-                              evaluate_claims(5.0), cmp, RobotParams())
+    src = report.typst_source(
+        {k: f"{k}.svg" for k in ("bode", "reduction", "step", "noise", "sweep")},
+        evaluate_claims(5.0),
+        cmp,
+        RobotParams(),
+    )
     assert '#"' in src and "#table(" in src
     assert src.count("#figure(") == 5

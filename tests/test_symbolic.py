@@ -10,7 +10,14 @@ import typst
 
 from omr_freq.errors import ParameterError
 from omr_freq.params import OBSERVERS
-from omr_freq.symbolic import SYMBOLS, derive, derive_robot_dynamics, observer_spec, to_latex, to_typst
+from omr_freq.symbolic import (
+    SYMBOLS,
+    derive,
+    derive_robot_dynamics,
+    observer_spec,
+    to_latex,
+    to_typst,
+)
 
 s, lam, wo, M = SYMBOLS["s"], SYMBOLS["lambda"], SYMBOLS["wo"], SYMBOLS["M"]
 tau, F, Fdot, y = SYMBOLS["tau"], SYMBOLS["F"], SYMBOLS["Fdot"], SYMBOLS["y"]
@@ -222,7 +229,9 @@ def _error_rates_through_realization(name: str) -> tuple[sp.Matrix, tuple[sp.Sym
     xt_dot = sp.Matrix(x_dot) - xh_dot
     # Put the realization in the state given by arbitrary estimates x^ = x - x~.
     to_est = dict(zip(real.states, real.state_of_estimate, strict=True))
-    to_err = {xh_i: x_i - xt_i for xh_i, x_i, xt_i in zip(spec.estimates, x, spec.errors, strict=True)}
+    to_err = {
+        xh_i: x_i - xt_i for xh_i, x_i, xt_i in zip(spec.estimates, x, spec.errors, strict=True)
+    }
     out = xt_dot.subs(y, y_meas).subs(to_est).subs(y, y_meas).subs(to_err)
     return out.applyfunc(sp.expand), spec.errors
 
@@ -241,7 +250,9 @@ def test_realization_error_dynamics_in_time_domain(name: str) -> None:
     d = derive(name)
     got, xt = _error_rates_through_realization(name)
     expected = d.error_A * sp.Matrix(xt) + d.error_E * Fdot
-    assert same_matrix(got, expected), f"{name}: x~' through realization = {got}, expected {expected}"
+    assert same_matrix(got, expected), (
+        f"{name}: x~' through realization = {got}, expected {expected}"
+    )
     assert not (got.free_symbols & {*d.spec.states, tau, y}), (
         f"{name}: error rates still depend on the true state or tau: {got.free_symbols}"
     )
@@ -263,7 +274,7 @@ def _printables() -> list[tuple[str, sp.Basic]]:
     fields = (
         "error_A", "error_E", "char_poly", "char_poly_wo", "disturbance_tf", "disturbance_tf_wo",
         "measurement_tf", "measurement_tf_wo", "input_tf", "input_tf_wo", "closed_loop_tf_wo",
-        "position_noise_tf_wo",
+        "tau_residual_wo", "position_noise_tf_wo",
     )  # fmt: skip
     for name in OBSERVERS:
         d = derive(name)
