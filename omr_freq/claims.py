@@ -1,5 +1,8 @@
 """The paper's claims as data, each evaluated from the model every time it is asked for.
 
+Frequency-domain claims are defined here; the time-domain ones come from
+:mod:`omr_freq.claims_time` and join the same ledger.
+
 A :class:`Claim` carries the paper's statement, the numbers computed here, the threshold that
 decides the verdict and the verdict itself. Nothing is stored: :func:`evaluate_claims` recomputes
 every number from the derivation and the LTI objects.
@@ -16,6 +19,7 @@ from typing import Literal
 import numpy as np
 import sympy as sp
 
+from .claims_time import TIME_DOMAIN_CLAIM_IDS, TIME_DOMAIN_CLAIMS
 from .errors import ParameterError
 from .frequency import FrequencyComparison, compare, default_omega
 from .lti import disturbance_tf, error_ss
@@ -232,18 +236,46 @@ _FREQUENCY_CLAIMS: dict[str, FrequencyEvaluator] = {
     "eq33-36-disturbance-tfs": _disturbance_tfs,
 }
 
-#: Every claim id the ledger knows, in ledger order.
-CLAIM_IDS: tuple[str, ...] = tuple(_FREQUENCY_CLAIMS)
+#: Every claim id the ledger knows, in ledger order: frequency domain, then time domain.
+CLAIM_IDS: tuple[str, ...] = tuple(_FREQUENCY_CLAIMS) + TIME_DOMAIN_CLAIM_IDS
+_TIME_CLAIMS = dict(zip(TIME_DOMAIN_CLAIM_IDS, TIME_DOMAIN_CLAIMS, strict=True))
 
 
 def evaluate_claim(claim_id: str, wo: float = 5.0) -> Claim:
-    """Evaluate one claim by id at observer bandwidth ``wo`` (rad/s; the paper uses 5)."""
-    if claim_id not in _FREQUENCY_CLAIMS:
-        raise ParameterError(f"unknown claim id {claim_id!r}; known ids: {', '.join(CLAIM_IDS)}")
-    return _FREQUENCY_CLAIMS[claim_id](check_wo(wo))
+    """Evaluate one claim by id.
 
-
-def evaluate_claims(wo: float = 5.0) -> list[Claim]:
-    """Evaluate the whole ledger, in order, from the model."""
+    ``wo`` (rad/s; the paper uses 5) applies to the frequency-domain claims; the time-domain
+    claims run the paper's scenarios as defined in :mod:`omr_freq.scenarios` (wo = 5 there).
+    """
     wo = check_wo(wo)
-    return [fn(wo) for fn in _FREQUENCY_CLAIMS.values()]
+    if claim_id in _FREQUENCY_CLAIMS:
+        return _FREQUENCY_CLAIMS[claim_id](wo)
+    if claim_id in _TIME_CLAIMS:
+        return _TIME_CLAIMS[claim_id]()
+    raise ParameterError(f"unknown claim id {claim_id!r}; known ids: {', '.join(CLAIM_IDS)}")
+
+
+def evaluate_claims(
+    wo: float = 5.0,
+    time_domain: bool = True,
+    progress: Callable[[str], None] | None = None,
+) -> list[Claim]:
+    """Evaluate the whole ledger, in order, from the model.
+
+    Parameters
+    ----------
+    wo
+        Observer bandwidth in rad/s of the frequency-domain claims.
+    time_domain
+        Include the time-domain claims (they simulate; about 10 s on first call, cached after).
+    progress
+        Called with each claim id before it is evaluated.
+    """
+    wo = check_wo(wo)
+    ids = CLAIM_IDS if time_domain else tuple(_FREQUENCY_CLAIMS)
+    out = []
+    for claim_id in ids:
+        if progress is not None:
+            progress(claim_id)
+        out.append(evaluate_claim(claim_id, wo))
+    return out

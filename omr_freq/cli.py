@@ -1,7 +1,7 @@
 """``omr-freq``: one thin subcommand per stage. Bad input exits 2 with a one-line message.
 
-Subcommands: ``claims``, ``tf``, ``bode``, ``report``. ``main(argv) -> int`` is the entry point the
-tests call; ``python -m omr_freq`` and the ``omr-freq`` script both end here.
+Subcommands: ``claims``, ``tf``, ``bode``, ``simulate``, ``report``. ``main(argv) -> int`` is the
+entry point the tests call; ``python -m omr_freq`` and the ``omr-freq`` script both end here.
 """
 
 from __future__ import annotations
@@ -72,6 +72,28 @@ def build_parser() -> argparse.ArgumentParser:
         help="output file; format from the suffix: .png, .svg or .pdf",
     )
 
+    sm = sub.add_parser("simulate", help="run one of the paper's time-domain scenarios")
+    sm.add_argument(
+        "scenario", help="peaking-posture, peaking-velocity, sinusoid, stochastic, circle or square"
+    )
+    sm.add_argument(
+        "--observer",
+        choices=OBSERVERS,
+        default=None,
+        help="observer (default: the scenario's, SESO)",
+    )
+    sm.add_argument(
+        "--controller",
+        choices=("lpd", "npd"),
+        default=None,
+        help="controller (default: the scenario's)",
+    )
+    sm.add_argument("--seed", type=int, default=None, help="seed of the random disturbance")
+    sm.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    sm.add_argument(
+        "--plot", type=Path, default=None, help="write a figure of the run (.png, .svg or .pdf)"
+    )
+
     r = sub.add_parser("report", help="build the PDF report")
     r.add_argument("--out", type=Path, default=Path("reports/omr_freq_report.pdf"))
     r.add_argument("--wo", type=_wo, default=5.0, help="observer bandwidth in rad/s (default 5)")
@@ -135,6 +157,64 @@ def _cmd_bode(args: argparse.Namespace) -> int:
     return 0
 
 
+def _json_number(v: float) -> float | None:
+    # JSON has no infinity: a quantity that never settled in the record is null.
+    return v if math.isfinite(v) else None
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from . import metrics
+    from .errors import check_choice
+    from .scenarios import SCENARIO_NAMES, run_scenario, scenario
+
+    check_choice("scenario", args.scenario, SCENARIO_NAMES)
+    if args.plot is not None:
+        from .figures import FIGURE_SUFFIXES
+        from .io import check_writable
+
+        check_writable(args.plot, "--plot", FIGURE_SUFFIXES)
+    sc = scenario(args.scenario)
+    res = run_scenario(args.scenario, args.observer, args.controller, args.seed)
+    if sc.model == "robot":
+        m = metrics.tracking_indices(res)
+        keys = ("iae_xy", "iae_theta", "mae_xy", "mae_theta", "peak_voltage")
+    else:
+        m = metrics.estimation_indices(res, sc.channel) | metrics.tracking_indices(res)
+        keys = (
+            "max_abs_estimation_error",
+            "time_of_max",
+            "settling_time",
+            "rms_estimation_error",
+            f"iae_{sc.channel}",
+            f"mae_{sc.channel}",
+        )
+    out = {
+        "scenario": args.scenario,
+        "observer": res.observer.name,
+        "controller": res.controller.name,
+        "metrics": {k: _json_number(float(m[k])) for k in keys if k in m},
+    }
+    if args.plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from . import figures
+
+        fig = (
+            figures.tracking_errors([res])
+            if sc.model == "robot"
+            else figures.disturbance_estimates([res])
+        )
+        figures.save(fig, args.plot, "--plot")
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        print(f"{sc.title}: {out['observer']} + {out['controller']}")
+        for k, v in out["metrics"].items():
+            print(f"  {k:26s} {v}")
+    return 0
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from .io import check_writable
 
@@ -152,7 +232,13 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-_COMMANDS = {"claims": _cmd_claims, "tf": _cmd_tf, "bode": _cmd_bode, "report": _cmd_report}
+_COMMANDS = {
+    "claims": _cmd_claims,
+    "tf": _cmd_tf,
+    "bode": _cmd_bode,
+    "simulate": _cmd_simulate,
+    "report": _cmd_report,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -24,11 +24,17 @@ __all__ = [
     "FIGURE_SUFFIXES",
     "LABELS",
     "bode_comparison",
+    "control_voltages",
+    "controller_gains",
+    "disturbance_estimates",
+    "gain_curves",
     "noise_gain",
     "phase_lag_reduction",
     "save",
     "step_comparison",
+    "tracking_errors",
     "wo_sweep",
+    "xy_path",
 ]
 
 COLORS = {"teso": "#1f77b4", "reso": "#2ca02c", "seso": "#d62728"}
@@ -160,6 +166,135 @@ def wo_sweep(sweep: WoSweep, axes: Sequence[Axes] | None = None) -> Figure:
     ax_p.set_xlabel(r"Observer bandwidth $\omega_o$ (rad/s)")
     for ax in (ax_b, ax_p):
         ax.grid(True, which="both", alpha=0.3)
+    return fig
+
+
+# --- time domain -----------------------------------------------------------------------------
+
+_CH_UNITS = {"x": ("x", "m", "N"), "y": ("y", "m", "N"), "theta": (r"\theta", "rad", "N m")}
+
+
+def _run_label(r: object) -> str:
+    obs = getattr(getattr(r, "observer", None), "name", "?")
+    ctl = getattr(getattr(r, "controller", None), "name", "?")
+    return f"{obs.upper()}+{ctl.upper()}"
+
+
+def _run_color(r: object) -> str | None:
+    return COLORS.get(getattr(getattr(r, "observer", None), "name", ""), None)
+
+
+def xy_path(results: Sequence[object], ax: Axes | None = None) -> Figure:
+    """Figs. 10/12 style: the robot's path in the plane against the reference."""
+    fig, (ax,) = _axes(ax, 1, (5.0, 5.0))
+    ref = results[0]
+    ax.plot(ref.qd[:, 0], ref.qd[:, 1], color="k", lw=1.0, ls=":", label="reference")
+    for r in results:
+        ax.plot(r.q[:, 0], r.q[:, 1], lw=1.4, label=_run_label(r), color=_run_color(r))
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def tracking_errors(results: Sequence[object], axes: Sequence[Axes] | None = None) -> Figure:
+    """Tracking error of every channel over time, one panel per channel."""
+    channels = results[0].channels
+    fig, axs = _axes(axes, len(channels), (6.4, 1.9 * len(channels) + 0.6))
+    for k, ch in enumerate(channels):
+        sym, unit, _ = _CH_UNITS[ch]
+        for r in results:
+            axs[k].plot(r.t, r.e[:, k], lw=1.2, label=_run_label(r), color=_run_color(r))
+        axs[k].set_ylabel(rf"$e_{{{sym}}}$ ({unit})")
+        axs[k].grid(True, alpha=0.3)
+    axs[0].legend(fontsize=8, ncol=2)
+    axs[-1].set_xlabel("Time (s)")
+    return fig
+
+
+def disturbance_estimates(
+    results: Sequence[object], channel: int = 0, axes: Sequence[Axes] | None = None
+) -> Figure:
+    """Figs. 6-9 style: true and estimated total disturbance of one channel, and the error."""
+    fig, (ax_f, ax_e) = _axes(axes, 2, (6.4, 4.8))
+    r0 = results[0]
+    ch = r0.channels[channel]
+    sym, _, unit = _CH_UNITS[ch]
+    ax_f.plot(r0.t, r0.F[:, channel], color="k", lw=1.0, label="true F")
+    for r in results:
+        ax_f.plot(r.t, r.F_hat[:, channel], lw=1.3, label=_run_label(r), color=_run_color(r))
+        ax_e.plot(
+            r.t,
+            r.F_hat[:, channel] - r.F[:, channel],
+            lw=1.3,
+            label=_run_label(r),
+            color=_run_color(r),
+        )
+    ax_f.set_ylabel(rf"$f_{{{sym}}}$ and $\hat f_{{{sym}}}$ ({unit})")
+    ax_e.set_ylabel(rf"$e_f = \hat f_{{{sym}}} - f_{{{sym}}}$ ({unit})")
+    ax_e.set_xlabel("Time (s)")
+    for ax in (ax_f, ax_e):
+        ax.grid(True, alpha=0.3)
+    ax_f.legend(fontsize=8, ncol=2)
+    return fig
+
+
+def control_voltages(result: object, ax: Axes | None = None, limit_v: float = 24.0) -> Figure:
+    """Wheel voltages u1..u3 over time, with the motors' rated voltage."""
+    fig, (ax,) = _axes(ax, 1, (6.4, 3.0))
+    if result.u is None:
+        raise ParameterError("`result` has no wheel voltages (a single-channel run)")
+    for i in range(result.u.shape[1]):
+        ax.plot(result.t, result.u[:, i], lw=1.1, label=f"$u_{i + 1}$")
+    for s in (-1, 1):
+        ax.axhline(s * limit_v, color="0.4", ls=":", lw=0.8)
+    ax.set_xlabel("Time (s)")
+    ax.set_ylabel("Voltage (V)")
+    ax.set_title(_run_label(result), fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, ncol=3)
+    return fig
+
+
+def controller_gains(result: object, axes: Sequence[Axes] | None = None) -> Figure:
+    """NPD gains k_p(t) and k_d(t) per channel (constant lines for LPD)."""
+    fig, (ax_p, ax_d) = _axes(axes, 2, (6.4, 4.2))
+    for k, ch in enumerate(result.channels):
+        sym = _CH_UNITS[ch][0]
+        ax_p.plot(result.t, result.Kp[:, k], lw=1.1, label=rf"${sym}$")
+        ax_d.plot(result.t, result.Kd[:, k], lw=1.1, label=rf"${sym}$")
+    ax_p.set_ylabel(r"$k_p$ (1/s$^2$)")
+    ax_d.set_ylabel(r"$k_d$ (1/s)")
+    ax_d.set_xlabel("Time (s)")
+    ax_p.set_title(_run_label(result), fontsize=9)
+    for ax in (ax_p, ax_d):
+        ax.grid(True, alpha=0.3)
+    ax_p.legend(fontsize=8, ncol=3)
+    return fig
+
+
+def gain_curves(
+    ee: np.ndarray,
+    curves: dict[str, tuple[np.ndarray, np.ndarray]],
+    axes: Sequence[Axes] | None = None,
+) -> Figure:
+    """Figs. 3-4: NPD gains k_p, k_d against the phase variable e e' for several settings.
+
+    ``curves`` maps a legend label to the (k_p, k_d) arrays computed on ``ee``.
+    """
+    fig, (ax_p, ax_d) = _axes(axes, 2, (6.4, 4.2))
+    for label, (kp, kd) in curves.items():
+        ax_p.plot(ee, kp, lw=1.3, label=label)
+        ax_d.plot(ee, kd, lw=1.3, label=label)
+    ax_p.set_ylabel(r"$k_p$ (1/s$^2$)")
+    ax_d.set_ylabel(r"$k_d$ (1/s)")
+    ax_d.set_xlabel(r"$e\,\dot e$")
+    for ax in (ax_p, ax_d):
+        ax.grid(True, alpha=0.3)
+        ax.axvline(0.0, color="0.5", lw=0.8, ls=":")
+    ax_p.legend(fontsize=8)
     return fig
 
 

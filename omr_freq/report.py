@@ -13,16 +13,22 @@ import platform
 import subprocess
 import tempfile
 from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
-from . import figures
+from . import figures, metrics
 from .claims import Claim, evaluate_claims
+from .controllers import NPD
 from .errors import ReportError
 from .frequency import FrequencyComparison, compare, sweep_wo
 from .io import atomic_path, check_writable
 from .params import CHANNELS, OBSERVERS, RobotParams, check_wo
+from .scenarios import SCENARIOS, run_scenario
+from .simulate import SimulationResult
+from .stability import THEOREM1_DERIVATION, THEOREM2_DERIVATION, BoundCheck, standard_checks
 from .symbolic import derive, to_typst
 
 __all__ = ["build_report", "typst_source"]
@@ -38,6 +44,12 @@ def _s(text: object) -> str:
     """Plain text as a typst string expression (no markup interpretation)."""
     t = str(text).replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
     return f'#"{t}"'
+
+
+def _prose(text: str) -> str:
+    """Wrapped plain text as typst paragraphs: single newlines fold, blank lines separate."""
+    paras = [" ".join(p.split()) for p in text.split("\n\n") if p.strip()]
+    return "\n\n".join(_s(p) for p in paras)
 
 
 def _cell(text: object) -> str:
@@ -194,18 +206,204 @@ def _frequency_table(cmp: FrequencyComparison) -> str:
     )  # fmt: skip
 
 
+def _scenario_table() -> str:
+    rows = [
+        [sc.name, sc.title, sc.source, f"{sc.duration:g}", sc.notes] for sc in SCENARIOS.values()
+    ]
+    return (
+        "#[\n#set text(size: 7.5pt)\n#set par(justify: false)\n"
+        + _table(
+            ["name", "what", "source", "T (s)", "choices where the paper is silent"],
+            rows,
+            columns="(auto, 1.2fr, 0.8fr, auto, 2fr)",
+        )
+        + "]\n"
+    )
+
+
+def _estimation_table(runs: dict[str, dict[str, SimulationResult]]) -> str:
+    rows = []
+    for name, by_obs in runs.items():
+        for obs, r in by_obs.items():
+            m = metrics.estimation_indices(r, "x")
+            rows.append([
+                name, obs.upper(), _num(m["max_abs_estimation_error"], 4),
+                _num(m["time_of_max"], 3), _num(m["settling_time"], 3),
+                _num(m["rms_estimation_error"], 4),
+            ])  # fmt: skip
+    return _table(["scenario", "observer", "max |e_f| (N)", "at (s)", "settling (s)",
+                   "RMS e_f (N)"], rows)  # fmt: skip
+
+
+def _matrix_table(runs: dict[tuple[str, str, str], SimulationResult]) -> str:
+    rows = []
+    for (traj, obs, ctl), r in runs.items():
+        m = metrics.tracking_indices(r)
+        rows.append([traj, f"{obs.upper()}+{ctl.upper()}"]
+                    + [_num(m[k], 4) for k in ("iae_xy", "iae_theta", "mae_xy", "mae_theta",
+                                               "peak_voltage")])  # fmt: skip
+    return _table(["trajectory", "pair", "IAExy (m s)", "IAEtheta (rad s)", "MAExy (m)",
+                   "MAEtheta (rad)", "peak |u| (V)"], rows)  # fmt: skip
+
+
+def _bounds_table(checks: Sequence[BoundCheck]) -> str:
+    rows = []
+    for c in checks:
+        ratios = [
+            o / b if b > 0 else float("inf") for o, b in zip(c.observed, c.bound, strict=True)
+        ]
+        k = int(np.argmax(ratios))
+        verdict = "holds" if ratios[k] <= 1 + c.tolerance else "fails"
+        rows.append([
+            _s(c.theorem), _s(c.case), _s(c.quantities[k]), _s(_num(c.observed[k], 4)),
+            _s(_num(c.bound[k], 4)), _s(f"{ratios[k]:.3f}"), _verdict_mark(verdict),
+        ])  # fmt: skip
+    return (
+        "#[\n#set text(size: 8pt)\n"
+        + _table(
+            ["bound", "run", "worst quantity", "observed", "bound", "ratio", "verdict"],
+            rows,
+            raw=True,
+        )
+        + "]\n"
+    )
+
+
+def _time_domain_section(fig_paths: dict[str, str], td: TimeDomainResults) -> str:
+    figs = "\n".join(
+        f'#figure(image("{fig_paths[key]}", width: {width}), caption: [{_s(caption)}])'
+        for key, width, caption in td.figure_captions
+    )
+    return f"""
+= Time domain (Secs. 4.2 and 5)
+Every run below is the nonlinear closed loop (robot of Eq. 1 or, for Sec. 4.2, the x channel
+alone), integrated by `solve_ivp` (DOP853, rtol 1e-9, atol 1e-10) piece by piece between the
+reference's corners, with each observer driven only by measured signals. The scenarios:
+{_scenario_table()}
+Fig. 9 uses $F_x = C_(11) dot(x) + d_x$ (the unknown part $d_x$ added to the coupling term);
+`scenarios.run(..., total="given")` gives the other reading.
+
+== Disturbance estimation (Figs. 6-9)
+{_estimation_table(td.estimation)}
+Settling: $|e_f|$ within 2 % of $max|F|$ for the rest of the record (`inf`: never, as for the
+sinusoid, where every observer keeps a steady amplitude error).
+
+== Trajectory tracking (Tables 2 and 3): every observer with every controller
+{_matrix_table(td.matrix)}
+The paper's experiments give, for TESO+LPD / SESO+NPD, IAExy 1.1194 / 0.2669 and 1.0624 /
+0.3110 m s (circle / square): our simulated absolute values are smaller (no friction, noise,
+sampling or delay in the model), so the ledger compares ratios and orderings.
+
+{figs}
+
+== Theorems 1 and 2
+{_bounds_table(td.bounds)}
+{_prose(THEOREM1_DERIVATION)}
+
+{_prose(THEOREM2_DERIVATION)}
+"""
+
+
+@dataclass(frozen=True)
+class TimeDomainResults:
+    """The runs and checks the time-domain chapter shows (computed by :func:`_time_domain`)."""
+
+    estimation: dict[str, dict[str, SimulationResult]]
+    matrix: dict[tuple[str, str, str], SimulationResult]
+    bounds: tuple[BoundCheck, ...]
+    figure_captions: tuple[tuple[str, str, str], ...]
+
+
+_ESTIMATION = ("peaking-posture", "peaking-velocity", "sinusoid", "stochastic")
+_CAPTIONS = {
+    "peaking-posture": "Fig. 6 analogue: step f_x = 10 N, 0.2 m initial posture estimation error.",
+    "peaking-velocity": "Fig. 7 analogue: 0.2 m posture and 0.2 m/s velocity estimation errors.",
+    "sinusoid": "Fig. 8 analogue: f_x = 2 sin(t) N.",
+    "stochastic": "Fig. 9 analogue: d_x = 5 + 2 r(t) N, r standard normal held 0.01 s, seed 0.",
+}
+
+
+def _time_domain() -> tuple[TimeDomainResults, dict[str, Figure]]:
+    estimation = {n: {o: run_scenario(n, o, "lpd") for o in OBSERVERS} for n in _ESTIMATION}
+    matrix = {
+        (traj, o, c): run_scenario(traj, o, c)
+        for traj in ("circle", "square") for o in OBSERVERS for c in ("lpd", "npd")
+    }  # fmt: skip
+    bounds = standard_checks("npd")
+    figs: dict[str, Figure] = {}
+    captions: list[tuple[str, str, str]] = []
+    for n in _ESTIMATION:
+        figs[f"est_{n}"] = figures.disturbance_estimates(list(estimation[n].values()))
+        captions.append((f"est_{n}", "80%", _CAPTIONS[n]))
+    ee = np.linspace(-0.1, 0.1, 801)
+    curves = {}
+    for a in (2.0, 10.0, 100.0):
+        kp, kd = NPD(alpha_p=a, alpha_d=a).gains(ee, np.ones_like(ee))
+        curves[f"alpha = {a:g}, beta = 1.5"] = (kp, kd)
+    figs["gains"] = figures.gain_curves(ee, curves)
+    captions.append(
+        (
+            "gains",
+            "70%",
+            "Figs. 3-4: NPD gains against e e' (wc = 2.5 rad/s); "
+            "high while the error moves away from zero (e e' > 0).",
+        )
+    )
+    for traj, fig_no in (("circle", "11"), ("square", "12")):
+        pair = [matrix[(traj, "teso", "lpd")], matrix[(traj, "seso", "npd")]]
+        figs[f"xy_{traj}"] = figures.xy_path(pair)
+        captions.append(
+            (
+                f"xy_{traj}",
+                "55%",
+                f"{traj.capitalize()} (Fig. {fig_no} analogue): "
+                "path of TESO+LPD and SESO+NPD against the reference.",
+            )
+        )
+        figs[f"err_{traj}"] = figures.tracking_errors(pair)
+        captions.append((f"err_{traj}", "80%", f"{traj.capitalize()}: tracking errors."))
+        figs[f"dist_{traj}"] = figures.disturbance_estimates(pair, channel=0)
+        captions.append(
+            (
+                f"dist_{traj}",
+                "80%",
+                f"{traj.capitalize()}: x-channel total "
+                "disturbance and its estimates (TESO starts with a 0.8 m posture "
+                "estimation error on the circle)."
+                if traj == "circle"
+                else f"{traj.capitalize()}: x-channel disturbance estimates.",
+            )
+        )
+        figs[f"u_{traj}"] = figures.control_voltages(pair[1])
+        captions.append(
+            (
+                f"u_{traj}",
+                "75%",
+                f"{traj.capitalize()}: wheel voltages of SESO+NPD against the motors' 24 V rating.",
+            )
+        )
+        figs[f"k_{traj}"] = figures.controller_gains(pair[1])
+        captions.append((f"k_{traj}", "75%", f"{traj.capitalize()}: NPD gains over time."))
+    return TimeDomainResults(estimation, matrix, bounds, tuple(captions)), figs
+
+
 def typst_source(
     fig_paths: dict[str, str],
     claims: Sequence[Claim],
     cmp: FrequencyComparison,
     params: RobotParams,
+    td: TimeDomainResults | None = None,
 ) -> str:
-    """The typst document for already computed results and figure files (relative paths)."""
+    """The typst document for already computed results and figure files (relative paths).
+
+    Without ``td`` the time-domain chapter is left out.
+    """
     v = _versions()
     counts = {k: sum(c.verdict == k for c in claims) for k in ("holds", "partly", "fails")}
     built = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     version_rows = [[k, val] for k, val in v.items()] + [["commit", _commit()], ["built", built]]
     seso = derive("seso")
+    time_domain = _time_domain_section(fig_paths, td) if td is not None else ""
     return f"""
 #set document(title: "omr_freq report")
 #set page(paper: "a4", margin: (x: 2cm, y: 2cm), numbering: "1")
@@ -284,6 +482,7 @@ RESO's fall at -20 dB/decade. If velocity is formed by differentiating position,
 position noise grows without bound (+20 dB/decade); a real robot needs the velocity filter the
 paper's experiments used, and the comparison at equal noise is left to a later chapter.
 
+{time_domain}
 = Claims ledger <ledger>
 {_ledger(claims)}
 
@@ -324,10 +523,12 @@ def build_report(
     say("deriving and analysing the observers")
     cmp = compare(wo, params=params)
     sweep = sweep_wo(np.logspace(-1, 3, 25), params=params)
-    say("evaluating the claims ledger")
-    claims = evaluate_claims(wo)
+    say("evaluating the claims ledger (simulates the time-domain scenarios)")
+    claims = evaluate_claims(wo, progress=lambda cid: say(f"  claim {cid}"))
+    say("running the observer x controller matrix and the theorem checks")
+    td, td_figs = _time_domain()
     say("drawing figures")
-    figs = {
+    figs = td_figs | {
         "bode": figures.bode_comparison(cmp),
         "reduction": figures.phase_lag_reduction(cmp),
         "step": figures.step_comparison(cmp),
@@ -341,7 +542,7 @@ def build_report(
             figures.save(fig, tmpdir / f"{key}.svg")
             paths[key] = f"{key}.svg"
         src = tmpdir / "report.typ"
-        src.write_text(typst_source(paths, claims, cmp, params), encoding="utf-8")
+        src.write_text(typst_source(paths, claims, cmp, params, td), encoding="utf-8")
         say("compiling the PDF with typst")
         with atomic_path(out) as tmp_pdf:
             try:

@@ -90,7 +90,7 @@ def test_seso_poles_claim(ledger):
 
 @pytest.mark.parametrize("wo", [0.3, 20.0, 400.0])
 def test_claims_recomputed_for_other_wo(wo):
-    by_id = {c.id: c for c in claims.evaluate_claims(wo)}
+    by_id = {c.id: c for c in claims.evaluate_claims(wo, time_domain=False)}
     assert by_id["bandwidth-ordering"].measured["bandwidth_seso"] == pytest.approx(wo, rel=1e-9)
 
 
@@ -112,3 +112,24 @@ def test_claim_validates():
         claims.Claim(id="x", source="s", statement="t", verdict="maybe")  # type: ignore[arg-type]
     with pytest.raises(ParameterError, match="not finite"):
         claims.Claim(id="x", source="s", statement="t", measured={"a": float("nan")})
+
+
+def test_ledger_holds_every_contracted_id(ledger):
+    time_ids = {
+        "fig6-no-posture-peaking", "fig7-seso-almost-no-peaking", "fig6-7-faster-convergence",
+        "fig8-accuracy-50pct", "fig9-stochastic", "theorem1-bound", "theorem2-bound",
+        "table2-circle", "table3-square", "npd-contribution", "fig11-teso-initial-peaking",
+    }  # fmt: skip
+    assert time_ids <= set(ledger), f"missing {time_ids - set(ledger)}"
+    assert list(ledger) == list(claims.CLAIM_IDS), "ledger order differs from CLAIM_IDS"
+
+
+def test_evaluate_claim_matches_ledger(ledger):
+    for claim_id in ("fig8-accuracy-50pct", "bandwidth-ordering"):
+        assert claims.evaluate_claim(claim_id).measured == ledger[claim_id].measured
+
+
+def test_progress_callback():
+    seen: list[str] = []
+    claims.evaluate_claims(time_domain=False, progress=seen.append)
+    assert tuple(seen) == claims.CLAIM_IDS[: len(seen)] and len(seen) == 5

@@ -84,3 +84,41 @@ def test_unwritable_out(capsys):
 def test_out_is_directory(tmp_path, capsys):
     assert main(["bode", "--out", str(tmp_path)]) == 2
     assert "directory" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("scenario", "keys"),
+    [
+        ("peaking-posture", {"max_abs_estimation_error", "time_of_max", "settling_time"}),
+        ("circle", {"iae_xy", "iae_theta", "mae_xy", "mae_theta"}),
+    ],
+)
+def test_simulate_json_contract(scenario, keys, capsys):
+    assert main(["simulate", scenario, "--observer", "seso", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data) == {"scenario", "observer", "controller", "metrics"}
+    assert data["scenario"] == scenario and data["observer"] == "seso"
+    assert keys <= set(data["metrics"]), f"{scenario}: metric keys {sorted(data['metrics'])}"
+
+
+def test_simulate_plot(tmp_path, capsys):
+    out = tmp_path / "run.svg"
+    assert main(["simulate", "sinusoid", "--observer", "teso", "--plot", str(out)]) == 0
+    assert out.stat().st_size > 1000
+    assert "teso" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["simulate", "nope"], "`scenario` must be one of"),
+        (["simulate", "circle", "--observer", "xeso"], "invalid choice: 'xeso'"),
+        (["simulate", "circle", "--controller", "pid"], "invalid choice: 'pid'"),
+        (["simulate", "circle", "--seed", "x"], "invalid int value"),
+        (["simulate", "circle", "--plot", "a.gif"], "must end in"),
+    ],
+)
+def test_simulate_bad_input(argv, match, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert match in err and "Traceback" not in err, err

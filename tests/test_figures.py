@@ -68,3 +68,41 @@ def test_save_atomic_and_suffix(cmp, tmp_path):
     out = figures.save(fig, tmp_path / "x.svg")
     assert out.read_text().lstrip().startswith("<?xml")
     assert [p.name for p in tmp_path.iterdir()] == ["x.svg"]
+
+
+@pytest.fixture(scope="module")
+def circle_runs():
+    from omr_freq.scenarios import run_scenario
+
+    return [run_scenario("circle", "teso", "lpd"), run_scenario("circle", "seso", "npd")]
+
+
+def test_time_domain_figures(circle_runs):
+    fig = figures.xy_path(circle_runs)
+    (ax,) = fig.axes
+    assert len(ax.get_lines()) == 1 + len(circle_runs), "reference plus one path per run"
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "reference", "TESO+LPD", "SESO+NPD",
+    ]  # fmt: skip
+    fig = figures.tracking_errors(circle_runs)
+    assert len(fig.axes) == 3 and all(len(a.get_lines()) == 2 for a in fig.axes)
+    fig = figures.disturbance_estimates(circle_runs, channel=0)
+    assert len(fig.axes) == 2 and len(fig.axes[0].get_lines()) == 3
+    fig = figures.control_voltages(circle_runs[1])
+    assert len(fig.axes[0].get_lines()) == 3 + 2, "three wheels plus the +-24 V lines"
+    fig = figures.controller_gains(circle_runs[1])
+    kp = fig.axes[0].get_lines()[0].get_ydata()
+    assert np.ptp(kp) > 0, "NPD gains should vary over the run"
+
+
+def test_control_voltages_needs_wheels():
+    from omr_freq.scenarios import run_scenario
+
+    with pytest.raises(ParameterError, match="no wheel voltages"):
+        figures.control_voltages(run_scenario("sinusoid", "seso"))
+
+
+def test_gain_curves():
+    ee = np.linspace(-1, 1, 11)
+    fig = figures.gain_curves(ee, {"a": (ee, ee), "b": (2 * ee, ee)})
+    assert len(fig.axes) == 2 and len(fig.axes[0].get_lines()) == 2 + 1

@@ -34,6 +34,16 @@ def test_report_contains_ledger_verdicts(built):
         # Long ids may be hyphenated across table lines; the explanation list repeats each id.
         assert f"{c.id} ({c.verdict})" in text, f"report lacks '{c.id} ({c.verdict})'"
     assert "Claims ledger" in text and "Derivations" in text
+    assert "Time domain" in text and "Theorems 1 and 2" in text
+    for name in (
+        "peaking-posture",
+        "peaking-velocity",
+        "sinusoid",
+        "stochastic",
+        "circle",
+        "square",
+    ):
+        assert name in text, f"scenario {name} missing from the report"
     assert "control" in text and "commit" in text
 
 
@@ -63,4 +73,4 @@ def test_typst_source_escapes_text():
         RobotParams(),
     )
     assert '#"' in src and "#table(" in src
-    assert src.count("#figure(") == 5
+    assert src.count("#figure(") == 5, "without time-domain results only the five figures"
