@@ -1,7 +1,8 @@
 """The paper's claims as data, each evaluated from the model every time it is asked for.
 
 Frequency-domain claims are defined here; the time-domain ones come from
-:mod:`omr_freq.claims_time` and join the same ledger.
+:mod:`omr_freq.claims_time` and the noise ones from :mod:`omr_freq.claims_noise`, and all join the
+same ledger.
 
 A :class:`Claim` carries the paper's statement, the numbers computed here, the threshold that
 decides the verdict and the verdict itself. Nothing is stored: :func:`evaluate_claims` recomputes
@@ -19,6 +20,7 @@ from typing import Literal
 import numpy as np
 import sympy as sp
 
+from .claims_noise import NOISE_CLAIM_IDS, NOISE_CLAIMS
 from .claims_time import TIME_DOMAIN_CLAIM_IDS, TIME_DOMAIN_CLAIMS
 from .errors import ParameterError
 from .frequency import FrequencyComparison, compare, default_omega
@@ -236,9 +238,11 @@ _FREQUENCY_CLAIMS: dict[str, FrequencyEvaluator] = {
     "eq33-36-disturbance-tfs": _disturbance_tfs,
 }
 
-#: Every claim id the ledger knows, in ledger order: frequency domain, then time domain.
-CLAIM_IDS: tuple[str, ...] = tuple(_FREQUENCY_CLAIMS) + TIME_DOMAIN_CLAIM_IDS
-_TIME_CLAIMS = dict(zip(TIME_DOMAIN_CLAIM_IDS, TIME_DOMAIN_CLAIMS, strict=True))
+#: Every claim id the ledger knows, in ledger order: frequency domain, time domain, noise.
+CLAIM_IDS: tuple[str, ...] = tuple(_FREQUENCY_CLAIMS) + TIME_DOMAIN_CLAIM_IDS + NOISE_CLAIM_IDS
+_TIME_CLAIMS = dict(zip(TIME_DOMAIN_CLAIM_IDS, TIME_DOMAIN_CLAIMS, strict=True)) | dict(
+    zip(NOISE_CLAIM_IDS, NOISE_CLAIMS, strict=True)
+)
 
 
 def evaluate_claim(claim_id: str, wo: float = 5.0) -> Claim:
@@ -267,7 +271,8 @@ def evaluate_claims(
     wo
         Observer bandwidth in rad/s of the frequency-domain claims.
     time_domain
-        Include the time-domain claims (they simulate; about 10 s on first call, cached after).
+        Include the time-domain and noise claims (they simulate; about 10 s on first call,
+        cached after).
     progress
         Called with each claim id before it is evaluated.
     """

@@ -26,13 +26,16 @@ __all__ = [
     "bode_comparison",
     "control_voltages",
     "controller_gains",
+    "discrete_bode",
     "disturbance_estimates",
+    "equal_noise",
     "gain_curves",
     "noise_gain",
     "phase_lag_reduction",
     "save",
     "step_comparison",
     "tracking_errors",
+    "ts_sweep",
     "wo_sweep",
     "xy_path",
 ]
@@ -40,6 +43,7 @@ __all__ = [
 COLORS = {"teso": "#1f77b4", "reso": "#2ca02c", "seso": "#d62728"}
 LABELS = {"teso": "TESO", "reso": "RESO", "seso": "SESO"}
 _STYLES = {"teso": "-", "reso": "--", "seso": "-."}
+OBSERVER_ORDER = ("teso", "reso", "seso")
 
 
 def _axes(
@@ -295,6 +299,97 @@ def gain_curves(
         ax.grid(True, alpha=0.3)
         ax.axvline(0.0, color="0.5", lw=0.8, ls=":")
     ax_p.legend(fontsize=8)
+    return fig
+
+
+# --- discrete time and noise ------------------------------------------------------------------
+
+_DESIGN_STYLES = {"zoh": "--", "euler": ":", "tustin": "-.", "current": "-", "predictive": "-"}
+
+
+def discrete_bode(responses: Sequence[object], axes: Sequence[Axes] | None = None) -> Figure:
+    """Discrete F -> F^ (held force, sampled plant) beside the continuous one, up to Nyquist.
+
+    ``responses`` are :class:`omr_freq.discrete.DiscreteDisturbanceResponse` of one observer for
+    several designs.
+    """
+    fig, (ax_m, ax_p) = _axes(axes, 2, (6.4, 5.0))
+    r0 = responses[0]
+    ax_m.plot(
+        r0.omega, r0.continuous_magnitude_db, color="k", lw=2.0, alpha=0.35, label="continuous"
+    )
+    ax_p.plot(r0.omega, r0.continuous_phase_deg, color="k", lw=2.0, alpha=0.35)
+    for r in responses:
+        ls = _DESIGN_STYLES.get(r.design, "-")
+        ax_m.plot(r.omega, r.magnitude_db, ls=ls, lw=1.3, label=r.design)
+        ax_p.plot(r.omega, r.phase_deg, ls=ls, lw=1.3)
+    for ax in (ax_m, ax_p):
+        ax.set_xscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.axvline(np.pi / r0.Ts, color="0.5", lw=0.8, ls=":")
+    ax_m.set_ylabel(r"$|\hat F/F|$ (dB)")
+    ax_m.set_title(
+        f"{LABELS[r0.observer]}, $\\omega_o$ = {r0.wo:g} rad/s, "
+        f"$T_s$ = {1e3 * r0.Ts:g} ms (Nyquist dotted)",
+        fontsize=9,
+    )
+    ax_m.legend(fontsize=8)
+    ax_p.set_ylabel("Phase (deg)")
+    ax_p.set_xlabel("Frequency (rad/s)")
+    return fig
+
+
+def ts_sweep(sweep: object, omega_index: int = -1) -> Figure:
+    """Phase shift against the continuous observer (at one frequency) and bandwidth ratio vs Ts,
+    one column per observer, one line per discretization."""
+    obs_list = list(sweep.observers)
+    fig = Figure(figsize=(8.0, 4.6), layout="constrained")
+    axs = fig.subplots(2, len(obs_list), sharex=True, sharey="row", squeeze=False)
+    w = sweep.omega_eval[omega_index]
+    for col, obs in enumerate(obs_list):
+        ax_p, ax_b = axs[0, col], axs[1, col]
+        cont = np.interp(w, sweep.omega_eval, sweep.continuous_phase_deg[obs])
+        for design in sweep.designs:
+            shift = sweep.phase_deg[design][obs][:, omega_index] - cont
+            ratio = sweep.bandwidth[design][obs] / sweep.continuous_bandwidth[obs]
+            ax_p.plot(
+                1e3 * sweep.Ts, shift, ls=_DESIGN_STYLES.get(design, "-"), lw=1.3, label=design
+            )
+            ax_b.plot(1e3 * sweep.Ts, ratio, ls=_DESIGN_STYLES.get(design, "-"), lw=1.3)
+        ax_p.set_title(LABELS[obs], fontsize=9)
+        ax_b.set_xlabel("$T_s$ (ms)")
+        for ax in (ax_p, ax_b):
+            ax.grid(True, alpha=0.3)
+    axs[0, 0].set_ylabel(f"Phase shift at {w:g} rad/s (deg)")
+    axs[1, 0].set_ylabel("Bandwidth / continuous")
+    axs[0, 0].legend(fontsize=7)
+    return fig
+
+
+def equal_noise(comparisons: dict[str, object], axes: Sequence[Axes] | None = None) -> Figure:
+    """Bandwidth and phase lag of each observer when all pass the same measurement noise.
+
+    ``comparisons`` maps a sensor label to an :class:`omr_freq.noise.EqualNoiseComparison`.
+    """
+    fig, (ax_b, ax_p) = _axes(axes, 2, (6.4, 4.6), sharex=False)
+    labels = list(comparisons)
+    x = np.arange(len(labels))
+    width = 0.26
+    for k, obs in enumerate(OBSERVER_ORDER):
+        bw = [comparisons[s].bandwidth[obs] for s in labels]
+        lag = [-comparisons[s].phase_deg[obs][-1] for s in labels]
+        ax_b.bar(x + (k - 1) * width, bw, width, color=COLORS[obs], label=LABELS[obs])
+        ax_p.bar(x + (k - 1) * width, lag, width, color=COLORS[obs])
+    w = comparisons[labels[0]].omega_eval[-1]
+    for ax in (ax_b, ax_p):
+        ax.set_xticks(x, [s.replace("_", " ") for s in labels])
+        ax.grid(True, axis="y", alpha=0.3)
+    ax_b.set_ylabel("-3 dB bandwidth (rad/s)")
+    ax_p.set_ylabel(f"Phase lag at {w:g} rad/s (deg)")
+    ax_b.set_title(
+        "At equal noise in $\\hat F$ (SESO at $\\omega_o$ = 5 rad/s as reference)", fontsize=9
+    )
+    ax_b.legend(fontsize=8)
     return fig
 
 

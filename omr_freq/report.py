@@ -21,10 +21,13 @@ from matplotlib.figure import Figure
 
 from . import figures, metrics
 from .claims import Claim, evaluate_claims
+from .claims_noise import SENSORS, equal_noise
 from .controllers import NPD
+from .discrete import DESIGNS, TsSweep, discrete_disturbance_response, sweep_Ts
 from .errors import ReportError
 from .frequency import FrequencyComparison, compare, sweep_wo
 from .io import atomic_path, check_writable
+from .noise import EqualNoiseComparison
 from .params import CHANNELS, OBSERVERS, RobotParams, check_wo
 from .scenarios import SCENARIOS, run_scenario
 from .simulate import SimulationResult
@@ -387,16 +390,104 @@ def _time_domain() -> tuple[TimeDomainResults, dict[str, Figure]]:
     return TimeDomainResults(estimation, matrix, bounds, tuple(captions)), figs
 
 
+@dataclass(frozen=True)
+class RealRobotResults:
+    """What the chapter on sampling and noise shows (computed by :func:`_real_robot`)."""
+
+    sweep: TsSweep
+    equal_noise: dict[str, EqualNoiseComparison]
+    Ts_s: float
+
+
+def _real_robot() -> tuple[RealRobotResults, dict[str, Figure]]:
+    ts = 0.01
+    sweep = sweep_Ts(5.0)
+    eq = {k: equal_noise(k) for k in SENSORS}
+    figs = {
+        "dbode": figures.discrete_bode(
+            [discrete_disturbance_response("seso", 5.0, ts, d) for d in DESIGNS]
+        ),
+        "tssweep": figures.ts_sweep(sweep),
+        "eqnoise": figures.equal_noise(eq),
+    }
+    return RealRobotResults(sweep, eq, ts), figs
+
+
+def _dc_gain_table(sweep: TsSweep, Ts: float) -> str:
+    k = int(np.argmin(np.abs(sweep.Ts - Ts)))
+    rows = []
+    for design in sweep.designs:
+        rows.append([design] + [_num(float(sweep.dc_gain[design][o][k]), 6)
+                                for o in sweep.observers])  # fmt: skip
+    head = ["design"] + [f"{o.upper()} DC gain of F^/F" for o in sweep.observers]
+    return _table(head, rows)
+
+
+def _equal_noise_table(eq: dict[str, EqualNoiseComparison]) -> str:
+    rows = []
+    for kind, c in eq.items():
+        for o in OBSERVERS:
+            rows.append([
+                kind.replace("_", " "), o.upper(), _num(c.wo[o], 4), _num(c.std_F_hat_N[o], 4),
+                _num(c.bandwidth[o], 4), f"{c.phase_deg[o][-1]:.1f}", _num(c.rise_time[o], 3),
+            ])  # fmt: skip
+    w = next(iter(eq.values())).omega_eval[-1]
+    return _table(["velocity from", "observer", "wo (rad/s)", "std F^ (N)", "bandwidth (rad/s)",
+                   f"phase at {w:g} rad/s (deg)", "rise (s)"], rows)  # fmt: skip
+
+
+def _real_robot_section(fig_paths: dict[str, str], rr: RealRobotResults) -> str:
+    return f"""
+= On a real robot: sampling and measurement noise
+The paper ran its control law in MATLAB over WiFi at an unstated rate, measured position with
+OptiTrack (2 mm) and filtered a velocity from it. This chapter asks what sampling and noise do to
+the observers' comparison; every number is computed from the discrete observers of
+`omr_freq.discrete` and the noise model of `omr_freq.noise`.
+
+== Discrete-time observers
+Each observer is discretized from its measured-signal realization (exact zero-order hold, forward
+Euler, Tustin) or designed directly in discrete time with all error poles at $z = e^(-omega_o T_s)$,
+in *current* form (the estimate at step $k$ uses $y_k$) and *predictive* form (uses $y_(k-1)$). The
+disturbance path is evaluated with the force held and the plant sampled exactly.
+#figure(image("{fig_paths["dbode"]}", width: 80%),
+  caption: [SESO at $T_s$ = {1e3 * rr.Ts_s:g} ms: discrete $F -> hat(F)$ beside the continuous
+  one.])
+#figure(image("{fig_paths["tssweep"]}", width: 100%),
+  caption: [How far each discretization moves the phase (at 5 rad/s) and the bandwidth as $T_s$
+  grows ($omega_o$ = 5 rad/s).])
+DC gain of $hat(F)/F$ at $T_s$ = {1e3 * rr.Ts_s:g} ms (1 = unbiased; `inf`: a plant integrator is
+not cancelled, so the estimate of a constant force drifts, as for TESO discretized by zero-order
+hold, which treats the position as held between samples):
+{_dc_gain_table(rr.sweep, rr.Ts_s)}
+
+== The noise trade-off at equal noise
+The paper names noise tolerance as SESO's only drawback without a number (ledger:
+`seso-noise-drawback`). Here every observer is tuned to pass the same noise into $hat(F)$ as SESO at
+$omega_o$ = 5 rad/s, in the paper's LPD loop ($T_s$ = {1e3 * rr.Ts_s:g} ms, position noise 2 mm;
+velocity either from its own sensor with 0.01 m/s noise, an assumption, or formed from the same
+position by a backward difference). Then lag and speed are compared (ledger:
+`equal-noise-advantage`).
+{_equal_noise_table(rr.equal_noise)}
+#figure(image("{fig_paths["eqnoise"]}", width: 80%),
+  caption: [Bandwidth and phase lag at equal noise: the observer with the least noise per unit of
+  bandwidth can afford the highest $omega_o$.])
+At equal noise SESO is slowest and lags most in both cases: its direct feed-through of the velocity
+innovation passes white noise unfiltered, so matching its noise lets TESO and RESO raise $omega_o$
+far enough to overtake it. Its advantage at equal $omega_o$ is real but is bought with noise.
+"""
+
+
 def typst_source(
     fig_paths: dict[str, str],
     claims: Sequence[Claim],
     cmp: FrequencyComparison,
     params: RobotParams,
     td: TimeDomainResults | None = None,
+    rr: RealRobotResults | None = None,
 ) -> str:
     """The typst document for already computed results and figure files (relative paths).
 
-    Without ``td`` the time-domain chapter is left out.
+    Without ``td`` (``rr``) the time-domain chapter (the sampling and noise chapter) is left out.
     """
     v = _versions()
     counts = {k: sum(c.verdict == k for c in claims) for k in ("holds", "partly", "fails")}
@@ -404,6 +495,7 @@ def typst_source(
     version_rows = [[k, val] for k, val in v.items()] + [["commit", _commit()], ["built", built]]
     seso = derive("seso")
     time_domain = _time_domain_section(fig_paths, td) if td is not None else ""
+    real_robot = _real_robot_section(fig_paths, rr) if rr is not None else ""
     return f"""
 #set document(title: "omr_freq report")
 #set page(paper: "a4", margin: (x: 2cm, y: 2cm), numbering: "1")
@@ -483,6 +575,7 @@ position noise grows without bound (+20 dB/decade); a real robot needs the veloc
 paper's experiments used, and the comparison at equal noise is left to a later chapter.
 
 {time_domain}
+{real_robot}
 = Claims ledger <ledger>
 {_ledger(claims)}
 
@@ -527,14 +620,20 @@ def build_report(
     claims = evaluate_claims(wo, progress=lambda cid: say(f"  claim {cid}"))
     say("running the observer x controller matrix and the theorem checks")
     td, td_figs = _time_domain()
+    say("discrete observers and the noise trade-off")
+    rr, rr_figs = _real_robot()
     say("drawing figures")
-    figs = td_figs | {
-        "bode": figures.bode_comparison(cmp),
-        "reduction": figures.phase_lag_reduction(cmp),
-        "step": figures.step_comparison(cmp),
-        "noise": figures.noise_gain(cmp),
-        "sweep": figures.wo_sweep(sweep),
-    }
+    figs = (
+        td_figs
+        | rr_figs
+        | {
+            "bode": figures.bode_comparison(cmp),
+            "reduction": figures.phase_lag_reduction(cmp),
+            "step": figures.step_comparison(cmp),
+            "noise": figures.noise_gain(cmp),
+            "sweep": figures.wo_sweep(sweep),
+        }
+    )
     with tempfile.TemporaryDirectory(prefix="omr_freq_report_") as tmp:
         tmpdir = Path(tmp)
         paths = {}
@@ -542,7 +641,7 @@ def build_report(
             figures.save(fig, tmpdir / f"{key}.svg")
             paths[key] = f"{key}.svg"
         src = tmpdir / "report.typ"
-        src.write_text(typst_source(paths, claims, cmp, params, td), encoding="utf-8")
+        src.write_text(typst_source(paths, claims, cmp, params, td, rr), encoding="utf-8")
         say("compiling the PDF with typst")
         with atomic_path(out) as tmp_pdf:
             try:

@@ -133,3 +133,25 @@ def test_progress_callback():
     seen: list[str] = []
     claims.evaluate_claims(time_domain=False, progress=seen.append)
     assert tuple(seen) == claims.CLAIM_IDS[: len(seen)] and len(seen) == 5
+
+
+def test_noise_claims(ledger):
+    from omr_freq.claims_noise import SENSORS, equal_noise
+
+    drawback = ledger["seso-noise-drawback"]
+    m = drawback.measured
+    for kind in SENSORS:
+        stds = [m[f"std_F_hat_{o}_{kind}"] for o in ("teso", "reso", "seso")]
+        assert (m[f"std_F_hat_seso_{kind}"] > max(stds[:2])) == (drawback.verdict == "holds"), (
+            f"{kind}: verdict {drawback.verdict} disagrees with the stds {stds}"
+        )
+        c = equal_noise(kind)
+        for o in ("teso", "reso"):
+            # The equal-noise solver must really equalize what it claims to.
+            assert c.std_F_hat_N[o] == pytest.approx(c.target_std_N, rel=1e-6), (
+                f"{kind}/{o}: std {c.std_F_hat_N[o]} N vs target {c.target_std_N} N"
+            )
+    adv = ledger["equal-noise-advantage"]
+    wins = [equal_noise(k).seso_wins() for k in SENSORS]
+    expected = "holds" if all(wins) else ("partly" if any(wins) else "fails")
+    assert adv.verdict == expected, f"verdict {adv.verdict}, SESO wins per sensor {wins}"

@@ -106,3 +106,17 @@ def test_gain_curves():
     ee = np.linspace(-1, 1, 11)
     fig = figures.gain_curves(ee, {"a": (ee, ee), "b": (2 * ee, ee)})
     assert len(fig.axes) == 2 and len(fig.axes[0].get_lines()) == 2 + 1
+
+
+def test_discrete_and_noise_figures():
+    from omr_freq import discrete
+    from omr_freq.claims_noise import SENSORS, equal_noise
+
+    rs = [discrete.discrete_disturbance_response("reso", 5.0, 0.02, d) for d in ("zoh", "current")]
+    fig = figures.discrete_bode(rs)
+    assert len(fig.axes) == 2 and len(fig.axes[0].get_lines()) == 1 + 2 + 1
+    sweep = discrete.sweep_Ts(5.0, [0.005, 0.01, 0.02], designs=("zoh", "tustin"))
+    fig = figures.ts_sweep(sweep)
+    assert len(fig.axes) == 6 and len(fig.axes[0].get_lines()) == 2
+    fig = figures.equal_noise({k: equal_noise(k) for k in SENSORS})
+    assert len(fig.axes[0].patches) == 3 * len(SENSORS), "one bar per observer and sensor"
