@@ -90,25 +90,17 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def _commit() -> str:
+def _git(*args: str) -> str:
     here = Path(__file__).resolve().parent
+    done = subprocess.run(["git", *args], cwd=here, check=True, capture_output=True, text=True,
+                          timeout=10)  # fmt: skip
+    return done.stdout.strip()
+
+
+def _commit() -> str:
     try:
-        sha = subprocess.run(
-            ["git", "rev-parse", "--short=12", "HEAD"],
-            cwd=here,
-            check=True,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=here,
-            check=True,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        ).stdout.strip()
+        sha = _git("rev-parse", "--short=12", "HEAD")
+        dirty = _git("status", "--porcelain", "--untracked-files=no")
     except (OSError, subprocess.SubprocessError):
         return "unknown (not built from a git checkout)"
     return f"{sha}{' with uncommitted changes' if dirty else ''}"
