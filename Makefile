@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv test report lint clean
+.PHONY: venv test report lint bench clean
 
 venv: $(STAMP)
 
@@ -24,6 +24,9 @@ lint: $(STAMP)
 
 report: $(STAMP)
 	$(BIN)/omr-freq report --out reports/omr_freq_report.pdf
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/run.py
 
 clean:
 	rm -rf $(VENV) reports/*.pdf reports/*.json .pytest_cache

@@ -1,7 +1,8 @@
 """``omr-freq``: one thin subcommand per stage. Bad input exits 2 with a one-line message.
 
-Subcommands: ``claims``, ``tf``, ``bode``, ``simulate``, ``report``. ``main(argv) -> int`` is the
-entry point the tests call; ``python -m omr_freq`` and the ``omr-freq`` script both end here.
+Subcommands: ``claims``, ``tf``, ``bode``, ``simulate``, ``montecarlo``, ``report``.
+``main(argv) -> int`` is the entry point the tests call; ``python -m omr_freq`` and the
+``omr-freq`` script both end here.
 """
 
 from __future__ import annotations
@@ -92,6 +93,27 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--json", action="store_true", help="print the metrics as JSON")
     sm.add_argument(
         "--plot", type=Path, default=None, help="write a figure of the run (.png, .svg or .pdf)"
+    )
+
+    mc = sub.add_parser("montecarlo", help="robustness campaign: randomized plant, every pair")
+    mc.add_argument("scenario", help="a scenario name (circle and square are the trajectories)")
+    mc.add_argument("--runs", type=int, required=True, help="number of random draws")
+    mc.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
+    mc.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="worker processes (default: the local cores, at most 2; 1 = serial)",
+    )
+    mc.add_argument(
+        "--uncertainty",
+        type=float,
+        default=0.2,
+        help="relative half-width of the uniform spread of m, Iv and p1 (default 0.2)",
+    )
+    mc.add_argument("--json", action="store_true", help="print the summary as JSON")
+    mc.add_argument(
+        "--out", type=Path, default=None, help="write every run (.csv) or the whole result (.json)"
     )
 
     r = sub.add_parser("report", help="build the PDF report")
@@ -215,6 +237,60 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from .errors import ParameterError, check_choice
+    from .io import atomic_path, check_writable
+    from .robustness import campaign_for, summary_dict
+    from .scenarios import SCENARIO_NAMES
+
+    check_choice("scenario", args.scenario, SCENARIO_NAMES)
+    if args.runs <= 0:
+        raise ParameterError(f"`--runs` must be a positive integer, got {args.runs}")
+    if not 0 <= args.uncertainty < 1:
+        raise ParameterError(
+            f"`--uncertainty` must be a fraction in [0, 1), got {args.uncertainty}; e.g. 0.2"
+        )
+    if args.jobs is not None and args.jobs <= 0:
+        raise ParameterError(f"`--jobs` must be a positive integer, got {args.jobs}")
+    if args.out is not None:
+        check_writable(args.out, "--out", (".csv", ".json"))
+    from . import montecarlo
+
+    campaign = campaign_for(args.scenario, args.uncertainty)
+    if args.jobs == 1:
+        result = montecarlo.run(campaign, args.runs, args.seed, "serial")
+    elif args.jobs is None:
+        result = montecarlo.run(campaign, args.runs, args.seed)
+    else:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+            result = montecarlo.run(campaign, args.runs, args.seed, pool)
+    summary = summary_dict(result)
+    if args.out is not None:
+        with atomic_path(args.out, "--out") as tmp:
+            if args.out.suffix.lower() == ".csv":
+                result.to_pandas().to_csv(tmp, index=False)
+            else:
+                frame = result.to_pandas()
+                payload = summary | {"per_run": json.loads(frame.to_json(orient="records"))}
+                tmp.write_text(json.dumps(payload, indent=1), encoding="utf-8")
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(
+            f"{args.scenario}: {args.runs} runs, seed {args.seed}, "
+            f"+-{100 * args.uncertainty:g} % on m, Iv, p1"
+        )
+        for pair, stats in summary["pairs"].items():
+            cells = "  ".join(
+                f"{k} {v['median']:.4g} [{v['q05']:.4g}, {v['q95']:.4g}]" for k, v in stats.items()
+            )
+            print(f"  {pair:9s} {cells}")
+        print(f"  (median [5 %, 95 %]; failed runs: {summary['failed_runs']})")
+    return 0
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from .io import check_writable
 
@@ -237,6 +313,7 @@ _COMMANDS = {
     "tf": _cmd_tf,
     "bode": _cmd_bode,
     "simulate": _cmd_simulate,
+    "montecarlo": _cmd_montecarlo,
     "report": _cmd_report,
 }
 

@@ -24,6 +24,7 @@ __all__ = [
     "FIGURE_SUFFIXES",
     "LABELS",
     "bode_comparison",
+    "campaign_boxplots",
     "control_voltages",
     "controller_gains",
     "discrete_bode",
@@ -390,6 +391,50 @@ def equal_noise(comparisons: dict[str, object], axes: Sequence[Axes] | None = No
         "At equal noise in $\\hat F$ (SESO at $\\omega_o$ = 5 rad/s as reference)", fontsize=9
     )
     ax_b.legend(fontsize=8)
+    return fig
+
+
+# --- robustness --------------------------------------------------------------------------------
+
+_INDEX_LABELS = {
+    "iae_xy": "IAExy (m s)",
+    "iae_theta": r"IAE$\theta$ (rad s)",
+    "mae_xy": "MAExy (m)",
+    "mae_theta": r"MAE$\theta$ (rad)",
+}
+
+
+def campaign_boxplots(
+    result: object,
+    metrics: Sequence[str] = tuple(_INDEX_LABELS),
+    axes: Sequence[Axes] | None = None,
+) -> Figure:
+    """Box plots of each tracking index per observer x controller over a campaign's draws."""
+    if axes is None:
+        fig = Figure(figsize=(8.0, 5.2), layout="constrained")
+        axs = list(fig.subplots(2, 2).ravel())[: len(metrics)]
+    else:
+        fig, axs = _axes(axes, len(metrics), (8.0, 5.2))
+    pairs = list(result.campaign.pairs)
+    labels = [f"{o.upper()}\n{c.upper()}" for o, c in pairs]
+    for ax, m in zip(axs, metrics, strict=True):
+        data = [result.metric(m, o, c) for o, c in pairs]
+        data = [d[np.isfinite(d)] for d in data]
+        bp = ax.boxplot(
+            data,
+            tick_labels=labels,
+            patch_artist=True,
+            widths=0.6,
+            medianprops={"color": "k"},
+            flierprops={"markersize": 2},
+        )
+        for patch, (o, _) in zip(bp["boxes"], pairs, strict=True):
+            patch.set_facecolor(COLORS[o])
+            patch.set_alpha(0.5)
+        ax.set_ylabel(_INDEX_LABELS.get(m, m))
+        ax.tick_params(axis="x", labelsize=7)
+        ax.grid(True, axis="y", alpha=0.3)
+    fig.suptitle(f"{result.campaign.scenario.name}: {result.runs} randomized plants", fontsize=9)
     return fig
 
 

@@ -3,11 +3,16 @@
 Every python-control object of the toolkit is built here from a
 :class:`~omr_freq.symbolic.Derivation`;
 an expression that still holds a free symbol after substitution is refused, never guessed.
+
+python-control is imported inside the functions that build its objects: it pulls in matplotlib
+(about 1 s), which a process that only needs the numeric matrices (:func:`observer_matrices`, the
+compiled engine) should not pay for.
 """
 
 from __future__ import annotations
 
-import control as ct
+from typing import TYPE_CHECKING
+
 import numpy as np
 import scipy.linalg
 import sympy as sp
@@ -16,12 +21,16 @@ from .errors import SymbolicError, check_choice
 from .params import CHANNELS, OBSERVERS, Channel, ObserverName, RobotParams, check_wo
 from .symbolic import SYMBOLS, derive
 
+if TYPE_CHECKING:
+    import control as ct
+
 __all__ = [
     "disturbance_ss",
     "disturbance_tf",
     "disturbance_tf_mimo",
     "error_ss",
     "measurement_tf",
+    "observer_matrices",
     "observer_ss",
     "observer_ss_mimo",
     "position_noise_tf",
@@ -76,6 +85,8 @@ def sympy_to_tf(
     num_c = [float(c) for c in sp.Poly(num, _s).all_coeffs()]
     den_c = [float(c) for c in sp.Poly(den, _s).all_coeffs()]
     lead = den_c[0]
+    import control as ct
+
     return ct.tf(
         np.array(num_c) / lead, np.array(den_c) / lead, name=name, inputs=inputs, outputs=outputs
     )
@@ -113,6 +124,8 @@ def disturbance_ss(observer: ObserverName, wo: float) -> ct.StateSpace:
     e_d = sp.Matrix([[1 if i == k else 0 for i in range(n)]])
     M = SYMBOLS["M"]
     subs = _numeric_subs(wo, 1.0)
+    import control as ct
+
     return ct.ss(
         _matrix(A, subs, "error dynamics A"),
         _matrix(A * E, subs, "error dynamics A E"),
@@ -132,6 +145,8 @@ def error_ss(
     d = derive(observer)
     subs = _numeric_subs(wo, _M(params, channel))
     A = _matrix(d.error_A.subs(d.spec.gain_subs), subs, "error dynamics A")
+    import control as ct
+
     return ct.ss(
         A,
         _matrix(d.error_E, subs, "error dynamics E"),
@@ -144,6 +159,20 @@ def error_ss(
     )
 
 
+def observer_matrices(
+    observer: ObserverName, wo: float, params: RobotParams | None = None, channel: Channel = "x"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Numeric (A, B, C, D) of one channel's realizable observer: inputs [y, tau], output F^."""
+    real = derive(observer).realization_wo
+    subs = _numeric_subs(wo, _M(params, channel))
+    return (
+        _matrix(real.A, subs, "realization A"),
+        _matrix(real.B, subs, "realization B"),
+        _matrix(real.C, subs, "realization C"),
+        _matrix(real.D, subs, "realization D"),
+    )
+
+
 def observer_ss(
     observer: ObserverName, wo: float, params: RobotParams | None = None, channel: Channel = "x"
 ) -> ct.StateSpace:
@@ -151,13 +180,11 @@ def observer_ss(
 
     ``y`` is the measured signal: q_j for TESO, q'_j for RESO and SESO.
     """
+    import control as ct
+
     real = derive(observer).realization_wo
-    subs = _numeric_subs(wo, _M(params, channel))
     return ct.ss(
-        _matrix(real.A, subs, "realization A"),
-        _matrix(real.B, subs, "realization B"),
-        _matrix(real.C, subs, "realization C"),
-        _matrix(real.D, subs, "realization D"),
+        *observer_matrices(observer, wo, params, channel),
         name=f"{observer}_{channel}",
         inputs=[f"y_{channel}", f"tau_{channel}"],
         outputs=f"F_hat_{channel}",
@@ -179,6 +206,8 @@ def observer_ss_mimo(
     B_tau = scipy.linalg.block_diag(*(p.B[:, 1:] for p in parts))
     C = scipy.linalg.block_diag(*(p.C for p in parts))
     D = np.hstack([np.diag([p.D[0, 0] for p in parts]), np.diag([p.D[0, 1] for p in parts])])
+    import control as ct
+
     return ct.ss(
         A,
         np.hstack([B_y, B_tau]),
@@ -196,6 +225,8 @@ def disturbance_tf_mimo(observer: ObserverName, wo: float) -> ct.TransferFunctio
     g = disturbance_tf(observer, wo)
     num = [[g.num[0][0] if i == j else np.array([0.0]) for j in range(3)] for i in range(3)]
     den = [[g.den[0][0] if i == j else np.array([1.0]) for j in range(3)] for i in range(3)]
+    import control as ct
+
     return ct.tf(
         num,
         den,

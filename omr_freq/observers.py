@@ -20,17 +20,20 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cache, cached_property
+from typing import TYPE_CHECKING
 
-import control as ct
 import numpy as np
 import scipy.linalg
 import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ParameterError, SymbolicError, check_choice
-from .lti import observer_ss, observer_ss_mimo
+from .lti import observer_matrices, observer_ss, observer_ss_mimo
 from .params import CHANNELS, OBSERVERS, Channel, ObserverName, RobotParams, check_wo
 from .symbolic import SYMBOLS, derive
+
+if TYPE_CHECKING:
+    import control as ct
 
 __all__ = ["Observer", "observer_order"]
 
@@ -46,8 +49,7 @@ def _channel_matrices(
     name: ObserverName, wo: float, params: RobotParams, channel: Channel
 ) -> tuple[NDArray[np.float64], ...]:
     """Numeric (A, B, C, D) of one channel's realization, inputs [y, tau], output F^."""
-    sys = observer_ss(name, wo, params, channel)
-    return tuple(np.array(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    return observer_matrices(name, wo, params, channel)
 
 
 @cache
@@ -295,6 +297,8 @@ class Observer:
             return observer_ss_mimo(self.name, self.wo, self.params)
         if len(self.channels) == 1:
             return observer_ss(self.name, self.wo, self.params, self.channels[0])
+        import control as ct  # lazily: python-control pulls in matplotlib
+
         m = self.matrices
         inputs, outputs = self._signal_names()
         return ct.ss(
@@ -310,6 +314,8 @@ class Observer:
 
     def as_nlsys(self, name: str | None = None) -> ct.NonlinearIOSystem:
         """The same observer as a python-control ``nlsys`` calling :meth:`derivative`."""
+        import control as ct  # lazily: python-control pulls in matplotlib
+
         n = len(self.channels)
         inputs, outputs = self._signal_names()
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from . import figures, metrics
+from . import figures, metrics, montecarlo
 from .claims import Claim, evaluate_claims
 from .claims_noise import SENSORS, equal_noise
 from .controllers import NPD
@@ -27,8 +27,10 @@ from .discrete import DESIGNS, TsSweep, discrete_disturbance_response, sweep_Ts
 from .errors import ReportError
 from .frequency import FrequencyComparison, compare, sweep_wo
 from .io import atomic_path, check_writable
+from .montecarlo import CampaignResult
 from .noise import EqualNoiseComparison
 from .params import CHANNELS, OBSERVERS, RobotParams, check_wo
+from .robustness import INDICES, campaign_for, summary_dict, win_fraction
 from .scenarios import SCENARIOS, run_scenario
 from .simulate import SimulationResult
 from .stability import THEOREM1_DERIVATION, THEOREM2_DERIVATION, BoundCheck, standard_checks
@@ -469,6 +471,56 @@ far enough to overtake it. Its advantage at equal $omega_o$ is real but is bough
 """
 
 
+#: Robustness campaigns of the report: (scenario, runs).
+_CAMPAIGNS = (("circle", 1000), ("square", 300))
+
+
+def _robustness() -> tuple[dict[str, CampaignResult], dict[str, Figure]]:
+    results = {name: montecarlo.run(campaign_for(name), runs, seed=0) for name, runs in _CAMPAIGNS}
+    figs = {f"mc_{name}": figures.campaign_boxplots(r) for name, r in results.items()}
+    return results, figs
+
+
+def _robustness_section(fig_paths: dict[str, str], results: dict[str, CampaignResult]) -> str:
+    parts = []
+    for name, r in results.items():
+        s = summary_dict(r)
+        rows = []
+        for pair, stats in s["pairs"].items():
+            rows.append([pair.upper()] + [
+                f"{_num(v['median'], 4)} [{_num(v['q05'], 3)}, {_num(v['q95'], 3)}]"
+                for v in stats.values()
+            ])  # fmt: skip
+        head = ["pair"] + [f"{k} median [5 %, 95 %]" for k in next(iter(s["pairs"].values()))]
+        wins = []
+        for better, than, what in (
+            (("seso", "npd"), ("teso", "lpd"), "SESO+NPD better than TESO+LPD"),
+            (("seso", "lpd"), ("teso", "lpd"), "SESO+LPD better than TESO+LPD (observer alone)"),
+            (("seso", "npd"), ("seso", "lpd"), "SESO+NPD better than SESO+LPD (controller alone)"),
+        ):
+            fr = [f"{100 * win_fraction(r, k, better, than):.1f} %" for k in INDICES]
+            wins.append([what, *fr])
+        parts.append(f"""
+== {name.capitalize()}: {r.runs} draws, {s["failed_runs"]} failed
+#[#set text(size: 8pt)
+{_table(head, rows)}]
+Share of draws (same plant, same start) on which one pair beats another:
+#[#set text(size: 8pt)
+{_table(["comparison", *INDICES], wins)}]
+#figure(image("{fig_paths[f"mc_{name}"]}", width: 95%),
+  caption: [{_s(f"{name.capitalize()}: tracking indices over {r.runs} randomized plants.")}])
+""")
+    return f"""
+= Robustness: every pair under parameter uncertainty
+Each draw perturbs the plant's mass, inertia and damping ($m$, $I_v$, $p_1$, uniformly within
+20 %) and its start (5 cm, 0.05 rad), while the observer and the controller keep the nominal model;
+every observer $times$ controller pair runs on the same draws (seeded, identical whatever the
+executor). The compiled engine (`omr_freq.engine`) integrates the loop; `omr-freq montecarlo`
+runs the same campaigns.
+{"".join(parts)}
+"""
+
+
 def typst_source(
     fig_paths: dict[str, str],
     claims: Sequence[Claim],
@@ -476,6 +528,7 @@ def typst_source(
     params: RobotParams,
     td: TimeDomainResults | None = None,
     rr: RealRobotResults | None = None,
+    mc: dict[str, CampaignResult] | None = None,
 ) -> str:
     """The typst document for already computed results and figure files (relative paths).
 
@@ -488,6 +541,7 @@ def typst_source(
     seso = derive("seso")
     time_domain = _time_domain_section(fig_paths, td) if td is not None else ""
     real_robot = _real_robot_section(fig_paths, rr) if rr is not None else ""
+    robustness = _robustness_section(fig_paths, mc) if mc is not None else ""
     return f"""
 #set document(title: "omr_freq report")
 #set page(paper: "a4", margin: (x: 2cm, y: 2cm), numbering: "1")
@@ -567,6 +621,7 @@ position noise grows without bound (+20 dB/decade); a real robot needs the veloc
 paper's experiments used, and the comparison at equal noise is left to a later chapter.
 
 {time_domain}
+{robustness}
 {real_robot}
 = Claims ledger <ledger>
 {_ledger(claims)}
@@ -614,10 +669,13 @@ def build_report(
     td, td_figs = _time_domain()
     say("discrete observers and the noise trade-off")
     rr, rr_figs = _real_robot()
+    say("robustness campaigns (compiled engine)")
+    mc, mc_figs = _robustness()
     say("drawing figures")
     figs = (
         td_figs
         | rr_figs
+        | mc_figs
         | {
             "bode": figures.bode_comparison(cmp),
             "reduction": figures.phase_lag_reduction(cmp),
@@ -633,7 +691,7 @@ def build_report(
             figures.save(fig, tmpdir / f"{key}.svg")
             paths[key] = f"{key}.svg"
         src = tmpdir / "report.typ"
-        src.write_text(typst_source(paths, claims, cmp, params, td, rr), encoding="utf-8")
+        src.write_text(typst_source(paths, claims, cmp, params, td, rr, mc), encoding="utf-8")
         say("compiling the PDF with typst")
         with atomic_path(out) as tmp_pdf:
             try:

@@ -122,3 +122,39 @@ def test_simulate_bad_input(argv, match, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert match in err and "Traceback" not in err, err
+
+
+def test_montecarlo_json_and_out(tmp_path, capsys):
+    out = tmp_path / "runs.csv"
+    argv = ["montecarlo", "circle", "--runs", "6", "--seed", "3", "--jobs", "1", "--json"]
+    assert main([*argv, "--out", str(out)]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["scenario"] == "circle" and data["runs"] == 6 and data["seed"] == 3
+    assert set(data["pairs"]) == {f"{o}+{c}" for o in ("teso", "reso", "seso")
+                                  for c in ("lpd", "npd")}  # fmt: skip
+    stats = data["pairs"]["seso+npd"]["iae_xy"]
+    assert stats["q05"] <= stats["median"] <= stats["q95"]
+    lines = out.read_text().splitlines()
+    assert len(lines) == 1 + 6 * 6, "a header and one row per run and pair"
+    # Same seed through the process pool gives the same numbers.
+    assert (
+        main(["montecarlo", "circle", "--runs", "6", "--seed", "3", "--jobs", "2", "--json"]) == 0
+    )
+    assert json.loads(capsys.readouterr().out)["pairs"] == data["pairs"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["montecarlo", "circle", "--runs", "0"], "`--runs` must be a positive integer"),
+        (["montecarlo", "circle"], "--runs"),
+        (["montecarlo", "nope", "--runs", "2"], "`scenario` must be one of"),
+        (["montecarlo", "circle", "--runs", "2", "--jobs", "0"], "`--jobs`"),
+        (["montecarlo", "circle", "--runs", "2", "--uncertainty", "-0.1"], "`--uncertainty`"),
+        (["montecarlo", "circle", "--runs", "2", "--out", "x.txt"], "must end in .csv, .json"),
+    ],
+)
+def test_montecarlo_bad_input(argv, match, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert match in err and "Traceback" not in err, err

@@ -120,3 +120,14 @@ def test_discrete_and_noise_figures():
     assert len(fig.axes) == 6 and len(fig.axes[0].get_lines()) == 2
     fig = figures.equal_noise({k: equal_noise(k) for k in SENSORS})
     assert len(fig.axes[0].patches) == 3 * len(SENSORS), "one bar per observer and sensor"
+
+
+def test_campaign_boxplots():
+    from omr_freq import montecarlo
+    from omr_freq.robustness import campaign_for, win_fraction
+
+    r = montecarlo.run(campaign_for("circle"), 4, seed=1, executor="serial")
+    fig = figures.campaign_boxplots(r)
+    assert len(fig.axes) == 4
+    assert len(fig.axes[0].get_xticklabels()) == 6, "one box per observer x controller"
+    assert 0.0 <= win_fraction(r, "iae_xy") <= 1.0

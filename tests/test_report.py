@@ -59,6 +59,8 @@ def test_report_has_vector_figures(built):
 def test_failed_build_leaves_no_file(tmp_path, monkeypatch):
     out = tmp_path / "r.pdf"
     monkeypatch.setattr(report, "typst_source", lambda *a, **k: "#let x = (\n")  # broken typst
+    for stage in ("_time_domain", "_real_robot", "_robustness"):  # not needed to reach typst
+        monkeypatch.setattr(report, stage, lambda: (None, {}))
     with pytest.raises(ReportError, match="typst"):
         report.build_report(out)
     assert list(tmp_path.iterdir()) == [], "a failed build left files behind"

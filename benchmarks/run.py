@@ -1,0 +1,318 @@
+"""``make bench``: the compiled engine against the python-control and solve_ivp paths.
+
+Cases (medians over repeats, every baseline run in this same process):
+
+* single: one 30 s circle run of the paper's loop (robot + SESO + NPD, 12 states), output grid
+  0.01 s, by python-control (``interconnect`` of nlsys/ss blocks, and one monolithic ``nlsys``,
+  each at its default solver settings and at a tolerance matched to the engine's accuracy),
+  solve_ivp (``omr_freq.simulate``) and the engine; accuracy = max |q| error on the grid against
+  the engine at rtol 1e-10 (checked against solve_ivp at rtol 1e-10 as well);
+* cold: a fresh interpreter to the first engine result (compiled code from numba's cache);
+* montecarlo: 1000 runs of the 30 s circle with randomized parameters and initial conditions,
+  both cores, and the accuracy of a sample of those runs;
+* scaling: wall time for 10, 100, 1000 runs.
+
+Writes ``reports/benchmarks.json`` (atomically) and prints a table.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import control as ct  # noqa: E402
+
+from omr_freq import engine, model  # noqa: E402
+from omr_freq import montecarlo as mc  # noqa: E402
+from omr_freq.controllers import NPD, control_force  # noqa: E402
+from omr_freq.params import RobotParams  # noqa: E402
+from omr_freq.scenarios import CircleReference, run, scenario  # noqa: E402
+
+DT = 0.01
+ENGINE_TOL = {"rtol": 5e-7, "atol": 1e-9}  # the campaign default
+MATCHED_TOL = {"rtol": 1e-7, "atol": 1e-9}  # solve_ivp/python-control tolerance for <= 1e-6 m
+TARGETS = {
+    "single_ratio_vs_interconnect": 1000.0,
+    "accuracy_m": 1e-6,
+    "cold_start_s": 1.5,
+    "montecarlo_runs_per_s": 2000.0,
+}
+P = RobotParams()
+
+
+_MIN: dict[int, float] = {}  # fastest repeat of each timed call, by id of its result
+
+
+def _median_time(fn, repeats: int) -> tuple[float, object]:
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    _MIN[id(out)] = min(times)  # this VM's speed drifts by 2x: the minimum is reported too
+    return statistics.median(times), out
+
+
+def _blocks(obs, ctrl) -> ct.InterconnectedSystem:
+    """Robot, law and observer as python-control blocks (as tests/test_simulate.py)."""
+    ref = CircleReference()
+
+    def robot_update(t, x, u, params):
+        return np.concatenate([x[3:], model.acceleration(P, x[:3], x[3:], u)])
+
+    def law(t, x, u, params):
+        q, v, fh = u[:3], u[3:6], u[6:9]
+        qd, qd_dot, qd_ddot = ref(t)
+        tau, _, _ = control_force(ctrl, P.M_diag, q - qd, v - qd_dot, qd_ddot, fh)
+        return np.concatenate([model.voltages_from_forces(P, q[2], tau), tau])
+
+    qn, vn = ["qx", "qy", "qt"], ["vx", "vy", "vt"]
+    robot = ct.nlsys(
+        robot_update, lambda t, x, u, params: x, inputs=["u1", "u2", "u3"], outputs=qn + vn,
+        states=6, name="robot",
+    )  # fmt: skip
+    controller = ct.nlsys(
+        None, law, inputs=[*qn, *vn, "Fx", "Fy", "Ft"],
+        outputs=["u1", "u2", "u3", "tx", "ty", "tt"], name="controller",
+    )  # fmt: skip
+    ss = obs.as_statespace()
+    observer = ct.ss(
+        ss.A, ss.B, ss.C, ss.D, inputs=[*vn, "tx", "ty", "tt"], outputs=["Fx", "Fy", "Ft"],
+        name="observer",
+    )  # fmt: skip
+    return ct.interconnect([robot, controller, observer], inputs=[], outputs=qn)
+
+
+def _monolithic(obs, ctrl) -> ct.NonlinearIOSystem:
+    """The same loop as one nlsys (12 states, one update function)."""
+    ref = CircleReference()
+
+    def update(t, x, u, params):
+        q, v, z = x[:3], x[3:6], x[6:]
+        fh = obs.F_hat(z, v)
+        qd, qd_dot, qd_ddot = ref(t)
+        tau, _, _ = control_force(ctrl, P.M_diag, q - qd, v - qd_dot, qd_ddot, fh)
+        u_v = model.voltages_from_forces(P, q[2], tau)
+        return np.concatenate([v, model.acceleration(P, q, v, u_v), obs.derivative(z, v, tau)])
+
+    return ct.nlsys(update, lambda t, x, u, params: x[:3], inputs=0, outputs=3, states=12)
+
+
+def single() -> dict:
+    sc = replace(scenario("circle"), dt_output=DT)
+    loop = engine.prepare_scenario(sc, "seso", "npd")
+    ref = loop.solve(1e-10, 1e-12, dt_output=DT)
+    ref_ivp = run(sc, "seso", "npd", rtol=1e-10, atol=1e-12)
+    t, x0 = ref.t, ref.states[0]
+    rows = []
+
+    def add(name: str, seconds: float, q: np.ndarray, repeats: int, note: str, out: object) -> None:
+        rows.append({
+            "path": name, "median_s": seconds, "min_s": _MIN[id(out)], "repeats": repeats,
+            "note": note, "max_q_error_m": float(np.abs(q - ref.q).max()),
+        })  # fmt: skip
+
+    blocks = _blocks(ref.observer, NPD())
+    mono = _monolithic(ref.observer, NPD())
+    for label, sys_, kw in (
+        ("python-control interconnect", blocks, {}),
+        ("python-control interconnect", blocks, {"solve_ivp_method": "DOP853",
+                                                 "solve_ivp_kwargs": MATCHED_TOL}),
+        ("python-control monolithic nlsys", mono, {}),
+        ("python-control monolithic nlsys", mono, {"solve_ivp_method": "DOP853",
+                                                   "solve_ivp_kwargs": MATCHED_TOL}),
+    ):  # fmt: skip
+        sec, resp = _median_time(
+            lambda s=sys_, k=kw: ct.input_output_response(s, t, 0.0, x0, **k), 3
+        )
+        note = "defaults (RK45, rtol 1e-3)" if not kw else "DOP853 rtol 1e-7 atol 1e-9"
+        add(label, sec, resp.outputs[:3].T, 3, note, resp)
+    sec, r = _median_time(lambda: run(sc, "seso", "npd", **MATCHED_TOL), 5)
+    add("solve_ivp (omr_freq.simulate)", sec, r.q, 5, "DOP853 rtol 1e-7 atol 1e-9", r)
+    loop.solve(**ENGINE_TOL, dt_output=DT)
+    sec, r = _median_time(lambda: loop.solve(**ENGINE_TOL, dt_output=DT), 200)
+    add("engine: state on the grid", sec, r.q, 200, "DOP853 rtol 5e-7 atol 1e-9", r)
+    sec, r = _median_time(
+        lambda: loop.solve(**ENGINE_TOL, dt_output=DT).to_simulation_result(), 100
+    )
+    add("engine: full SimulationResult", sec, r.q, 100, "every output on the grid", r)
+    sec, m = _median_time(lambda: loop.metrics(**ENGINE_TOL), 200)
+    rows.append({
+        "path": "engine: metrics only (no grid)", "median_s": sec, "min_s": _MIN[id(m)],
+        "repeats": 200, "note": "IAE/MAE/RMS/peak voltage", "max_q_error_m": None,
+    })  # fmt: skip
+    base = rows[0]["median_s"]
+    for row in rows:
+        row["speedup_vs_interconnect_default"] = base / row["median_s"]
+        row["speedup_min_vs_min"] = rows[0]["min_s"] / row["min_s"]
+        row["speedup_vs_interconnect_matched"] = rows[1]["median_s"] / row["median_s"]
+    return {
+        "case": "30 s circle, SESO + NPD, 12 states, grid 0.01 s",
+        "reference": "engine rtol 1e-10 atol 1e-12",
+        "reference_vs_solve_ivp_1e-10_m": float(np.abs(ref.q - ref_ivp.q).max()),
+        "rows": rows,
+    }
+
+
+COLD = (
+    "import time; t0 = time.perf_counter(); "
+    "from omr_freq import engine; from omr_freq.scenarios import scenario; "
+    "t1 = time.perf_counter(); "
+    "r = engine.run(scenario('circle'), 'seso', 'npd', rtol=5e-7, atol=1e-9, dt_output=0.01); "
+    "t2 = time.perf_counter(); print(t1 - t0, t2 - t1)"
+)
+IMPORT_CONTROL = (
+    "import time; t0 = time.perf_counter(); import control; print(time.perf_counter() - t0)"
+)
+
+
+def cold() -> dict:
+    env = dict(os.environ)
+    subprocess.run([sys.executable, "-c", COLD], check=True, env=env, cwd=ROOT,
+                   capture_output=True)  # fmt: skip
+    walls, imports, firsts = [], [], []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        out = subprocess.run([sys.executable, "-c", COLD], check=True, env=env, cwd=ROOT,
+                             capture_output=True, text=True)  # fmt: skip
+        walls.append(time.perf_counter() - t0)
+        a, b = (float(v) for v in out.stdout.split())
+        imports.append(a)
+        firsts.append(b)
+    ctl = subprocess.run([sys.executable, "-c", IMPORT_CONTROL], check=True, env=env, cwd=ROOT,
+                         capture_output=True, text=True)  # fmt: skip
+    return {
+        "case": "fresh interpreter -> first 30 s circle result (numba cache warm)",
+        "median_wall_s": statistics.median(walls),
+        "median_import_s": statistics.median(imports),
+        "median_first_run_s": statistics.median(firsts),
+        "import_python_control_alone_s": float(ctl.stdout.strip()),
+    }
+
+
+def _campaign() -> mc.Campaign:
+    return mc.Campaign(
+        scenario("circle"),
+        parameters={"m": 0.2, "Iv": 0.2, "p0": 0.2, "p1": 0.2, "p2": 0.1},
+        q0={"x": 0.05, "y": 0.05, "theta": 0.05},
+        q_dot0=0.02,
+    )
+
+
+def montecarlo(baseline_s: float, ivp_s: float) -> dict:
+    c = _campaign()
+    mc.run(c, runs=100, seed=0)  # the shared pool up and warm
+    times = []
+    result = None
+    for rep in range(3):
+        t0 = time.perf_counter()
+        result = mc.run(c, runs=1000, seed=rep)
+        times.append(time.perf_counter() - t0)
+    med = statistics.median(times)
+    # Accuracy of sampled runs against rtol 1e-10 (same plant, same start).
+    loop0 = engine.prepare_scenario(c.scenario, "seso", "npd", actuation="voltage")
+    errors = []
+    for i in range(0, 1000, 100):
+        plant = replace(
+            loop0.nominal,
+            **{k: getattr(loop0.nominal, k) * v[i] for k, v in result.parameters.items()},
+        )
+        loop = loop0.with_plant(plant).with_initial(result.q0[i], result.q_dot0[i])
+        a = loop.solve(c.rtol, c.atol, dt_output=DT)
+        b = loop.solve(1e-10, 1e-12, dt_output=DT)
+        errors.append(float(np.abs(a.q - b.q).max()))
+    scaling = []
+    for n in (10, 100, 1000):
+        sec = med if n == 1000 else _median_time(lambda n=n: mc.run(c, runs=n, seed=5), 3)[0]
+        scaling.append({"runs": n, "median_s": sec, "runs_per_s": n / sec})
+    return {
+        "case": "1000 runs, 30 s circle, SESO + NPD, +-20 % m Iv p0 p1, +-10 % p2, q0 +-5 cm",
+        "workers": mc._workers(mc.default_executor()),
+        "median_s": med,
+        "runs_per_s": 1000 / med,
+        "speedup_vs_interconnect_default": (1000 / med) * baseline_s,
+        "speedup_vs_solve_ivp": (1000 / med) * ivp_s,
+        "rtol": c.rtol,
+        "atol": c.atol,
+        "max_q_error_m_sampled": max(errors),
+        "failed_runs": len(result.failures),
+        "scaling": scaling,
+    }
+
+
+def main() -> int:
+    t_start = time.perf_counter()
+    s = single()
+    rows = {(r["path"], r["note"]): r for r in s["rows"]}
+    base = s["rows"][0]["median_s"]
+    ivp = rows[("solve_ivp (omr_freq.simulate)", "DOP853 rtol 1e-7 atol 1e-9")]["median_s"]
+    c = cold()
+    m = montecarlo(base, ivp)
+    eng = rows[("engine: state on the grid", "DOP853 rtol 5e-7 atol 1e-9")]
+    verdict = {
+        "single_ratio_vs_interconnect": eng["speedup_vs_interconnect_default"],
+        "accuracy_m": max(eng["max_q_error_m"], m["max_q_error_m_sampled"]),
+        "cold_start_s": c["median_wall_s"],
+        "montecarlo_runs_per_s": m["runs_per_s"],
+    }
+    met = {
+        k: (v <= TARGETS[k]) if k in ("accuracy_m", "cold_start_s") else (v >= TARGETS[k])
+        for k, v in verdict.items()
+    }
+    out = {
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "openblas_coretype": os.environ.get("OPENBLAS_CORETYPE"),
+        "single": s,
+        "cold": c,
+        "montecarlo": m,
+        "targets": TARGETS,
+        "measured": verdict,
+        "met": met,
+        "bench_seconds": time.perf_counter() - t_start,
+    }
+    reports = ROOT / "reports"
+    reports.mkdir(exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=reports, suffix=".tmp", delete=False) as fh:
+        json.dump(out, fh, indent=2)
+        tmp = fh.name
+    os.replace(tmp, reports / "benchmarks.json")
+
+    print(f"single run: {s['case']}; accuracy vs {s['reference']}")
+    print(f"{'path':32} {'settings':27} {'median':>10} {'min':>9} {'x interc.':>9} "
+          f"{'(min)':>6} {'max|dq| m':>9}")  # fmt: skip
+    for r in s["rows"]:
+        err = "-" if r["max_q_error_m"] is None else f"{r['max_q_error_m']:.1e}"
+        print(f"{r['path']:32} {r['note']:27} {r['median_s'] * 1e3:8.3f}ms "
+              f"{r['min_s'] * 1e3:7.3f}ms {r['speedup_vs_interconnect_default']:9.0f} "
+              f"{r['speedup_min_vs_min']:6.0f} {err:>9}")  # fmt: skip
+    print(f"cold start: {c['median_wall_s']:.2f} s wall (imports {c['median_import_s']:.2f} s, "
+          f"first run {c['median_first_run_s'] * 1e3:.1f} ms; python-control import alone "
+          f"{c['import_python_control_alone_s']:.2f} s)")  # fmt: skip
+    print(f"monte carlo: {m['runs_per_s']:.0f} runs/s on {m['workers']} workers "
+          f"({m['median_s']:.2f} s for 1000), x{m['speedup_vs_interconnect_default']:.0f} vs "
+          f"interconnect, x{m['speedup_vs_solve_ivp']:.0f} vs solve_ivp; max |dq| of sampled "
+          f"runs {m['max_q_error_m_sampled']:.1e} m")  # fmt: skip
+    print("scaling: " + ", ".join(f"{r['runs']} runs {r['median_s']:.3f} s" for r in m["scaling"]))
+    for k, v in verdict.items():
+        print(f"target {k}: {v:.4g} (target {TARGETS[k]:g}) -> {'met' if met[k] else 'NOT met'}")
+    print(f"wrote {reports / 'benchmarks.json'} in {out['bench_seconds']:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

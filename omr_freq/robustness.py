@@ -1,0 +1,88 @@
+"""Robustness campaigns of the paper's trajectories: what the CLI and the report run.
+
+A thin layer over :mod:`omr_freq.montecarlo`: the campaign the toolkit uses by default (every
+observer with every controller, the plant's m, Iv and p1 uniformly +-20 %, the start spread by
+5 cm and 0.05 rad), and the summary that ``omr-freq montecarlo --json`` prints.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import check_positive
+from .montecarlo import Campaign, CampaignResult
+from .params import OBSERVERS
+from .scenarios import scenario
+
+__all__ = ["INDICES", "campaign_for", "summary_dict", "win_fraction"]
+
+#: The indices a campaign summary reports: the paper's four for trajectories, and RMS errors.
+INDICES = ("iae_xy", "iae_theta", "mae_xy", "mae_theta")
+
+
+def campaign_for(name: str, uncertainty: float = 0.2) -> Campaign:
+    """Every observer x controller on scenario ``name``, m, Iv and p1 spread by ``uncertainty``.
+
+    Parameters
+    ----------
+    name
+        A scenario name.
+    uncertainty
+        Relative half-width of the uniform spread (0.2 = +-20 %); must be below 1.
+    """
+    u = check_positive("uncertainty", uncertainty, allow_zero=True)
+    sc = scenario(name)
+    robot = sc.model == "robot"
+    return Campaign(
+        sc,
+        observers=OBSERVERS,
+        controllers=("lpd", "npd"),
+        parameters={"m": u, "Iv": u, "p1": u} if u > 0 else {},
+        q0={"x": 0.05, "y": 0.05, "theta": 0.05} if robot else 0.05,
+    )
+
+
+def _stat(v: np.ndarray) -> dict[str, float | None]:
+    finite = v[np.isfinite(v)]
+    if finite.size == 0:
+        return {"median": None, "q05": None, "q95": None}
+    q05, med, q95 = np.quantile(finite, [0.05, 0.5, 0.95])
+    return {"median": float(med), "q05": float(q05), "q95": float(q95)}
+
+
+def _bound(spread: object) -> float:
+    # A plain number is a uniform half-width; a distribution object knows its own bound.
+    return float(spread) if isinstance(spread, int | float) else float(spread.bound)
+
+
+def summary_dict(result: CampaignResult) -> dict[str, object]:
+    """JSON-ready medians and 5-95 % ranges of each pair's indices, and the failure count."""
+    names = [k for k in INDICES if k in result.metric_names] or list(result.metric_names)
+    pairs = {
+        f"{o}+{c}": {k: _stat(result.metric(k, o, c)) for k in names}
+        for (o, c) in result.campaign.pairs
+    }
+    return {
+        "scenario": result.campaign.scenario.name,
+        "runs": result.runs,
+        "seed": result.seed,
+        "parameters": {k: _bound(v) for k, v in result.campaign.parameters.items()},
+        "pairs": pairs,
+        "failed_runs": len(result.failures),
+    }
+
+
+def win_fraction(
+    result: CampaignResult,
+    metric: str,
+    better: tuple[str, str] = ("seso", "npd"),
+    than: tuple[str, str] = ("teso", "lpd"),
+) -> float:
+    """Fraction of draws (same plant, same start) on which pair ``better`` has the lower ``metric``.
+
+    Failed runs (NaN) count as not better.
+    """
+    a = result.metric(metric, *better)
+    b = result.metric(metric, *than)
+    ok = np.isfinite(a) & np.isfinite(b)
+    return float(np.count_nonzero(ok & (a < b)) / a.size)
