@@ -94,6 +94,28 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument(
         "--plot", type=Path, default=None, help="write a figure of the run (.png, .svg or .pdf)"
     )
+    real = sm.add_argument_group(
+        "the robot as built",
+        "any of these runs the sampled-data loop (discrete observer, zero-order hold on u); "
+        "--realistic sets OptiTrack noise (2 mm), a 30 rad/s velocity filter, 24 V saturation, "
+        "5 N + 2 N s/m wheel friction and a 10 %% model mismatch; each option overrides it",
+    )
+    real.add_argument("--realistic", action="store_true", help="the realistic robot")
+    real.add_argument("--ts", type=float, default=None, help="sample time in s (default 0.01)")
+    real.add_argument("--design", default=None,
+                      choices=("zoh", "euler", "tustin", "current", "predictive"),
+                      help="discrete observer (default current)")  # fmt: skip
+    real.add_argument("--delay", type=int, default=None, help="transport delay in samples")
+    real.add_argument("--noise-mm", type=float, default=None,
+                      help="position noise std in mm (heading: the same over L0)")  # fmt: skip
+    real.add_argument("--cutoff", type=float, default=None,
+                      help="velocity from a filtered difference, cut-off in rad/s")  # fmt: skip
+    real.add_argument("--friction", type=float, default=None,
+                      help="Coulomb friction per wheel in N (viscous 2 N s/m if > 0)")  # fmt: skip
+    real.add_argument("--saturation", type=float, default=None,
+                      help="wheel voltage limit in V (0: none)")  # fmt: skip
+    real.add_argument("--mismatch", type=float, default=None,
+                      help="relative plant error of m, Iv and p1 (e.g. 0.1)")  # fmt: skip
 
     mc = sub.add_parser("montecarlo", help="robustness campaign: randomized plant, every pair")
     mc.add_argument("scenario", help="a scenario name (circle and square are the trajectories)")
@@ -184,6 +206,43 @@ def _json_number(v: float) -> float | None:
     return v if math.isfinite(v) else None
 
 
+_REAL_FLAGS = ("ts", "design", "delay", "noise_mm", "cutoff", "friction", "saturation", "mismatch")
+
+
+def _run_real(args: argparse.Namespace, robot: bool) -> object:
+    """The sampled-data run the ``simulate`` options describe (preset, then each override)."""
+    from dataclasses import replace
+
+    from .actuation import ModelMismatch, WheelFriction
+    from .sensitivity import IDEAL, REALISTIC, run_config
+
+    cfg = REALISTIC if args.realistic else IDEAL
+    if args.ts is not None:
+        cfg = replace(cfg, Ts=args.ts)
+    if args.design is not None:
+        cfg = replace(cfg, design=args.design)
+    if args.delay is not None:
+        cfg = cfg.with_value("delay_samples", args.delay)
+    if args.noise_mm is not None:
+        cfg = cfg.with_value("sigma_xy_mm", args.noise_mm)
+    if args.cutoff is not None:
+        sensors = replace(cfg.sensors, velocity="filtered", cutoff_rad_s=args.cutoff)
+        cfg = replace(cfg, sensors=sensors)
+    if args.friction is not None:
+        viscous = 2.0 if args.friction > 0 else 0.0
+        cfg = replace(cfg, friction=WheelFriction(coulomb_n=args.friction, viscous_n_s_m=viscous))
+    if args.saturation is not None:
+        cfg = replace(cfg, u_limit_v=args.saturation or None)
+    if args.mismatch is not None:
+        m = args.mismatch
+        cfg = replace(cfg, mismatch=ModelMismatch(rel_m=m, rel_Iv=m, rel_p1=m))
+    if args.seed is not None:
+        cfg = replace(cfg, seed=args.seed)
+    if not robot:  # a single channel has no wheels
+        cfg = replace(cfg, friction=WheelFriction(), u_limit_v=None)
+    return run_config(args.scenario, args.observer, args.controller, cfg)
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from . import metrics
     from .errors import check_choice
@@ -196,42 +255,49 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
         check_writable(args.plot, "--plot", FIGURE_SUFFIXES)
     sc = scenario(args.scenario)
-    res = run_scenario(args.scenario, args.observer, args.controller, args.seed)
-    if sc.model == "robot":
-        m = metrics.tracking_indices(res)
-        keys = ("iae_xy", "iae_theta", "mae_xy", "mae_theta", "peak_voltage")
+    robot = sc.model == "robot"
+    sampled = args.realistic or any(getattr(args, k) is not None for k in _REAL_FLAGS)
+    if sampled:
+        res = _run_real(args, robot)
+        m = res.tracking_indices()
+        if not robot:
+            m |= res.estimation_indices(sc.channel)
     else:
-        m = metrics.estimation_indices(res, sc.channel) | metrics.tracking_indices(res)
-        keys = (
-            "max_abs_estimation_error",
-            "time_of_max",
-            "settling_time",
-            "rms_estimation_error",
-            f"iae_{sc.channel}",
-            f"mae_{sc.channel}",
-        )
+        res = run_scenario(args.scenario, args.observer, args.controller, args.seed)
+        m = metrics.tracking_indices(res)
+        if not robot:
+            m |= metrics.estimation_indices(res, sc.channel)
+    if robot:
+        keys: tuple[str, ...] = ("iae_xy", "iae_theta", "mae_xy", "mae_theta", "peak_voltage")
+        if sampled:
+            m["saturation_fraction"] = float(max(res.saturation_fraction))
+            keys += ("saturation_fraction",)
+    else:
+        keys = ("max_abs_estimation_error", "time_of_max", "settling_time",
+                "rms_estimation_error", f"iae_{sc.channel}", f"mae_{sc.channel}")  # fmt: skip
     out = {
         "scenario": args.scenario,
         "observer": res.observer.name,
         "controller": res.controller.name,
         "metrics": {k: _json_number(float(m[k])) for k in keys if k in m},
     }
+    if sampled:
+        out["sampled"] = {"Ts": res.Ts, "design": res.design, "delay_samples": res.delay_samples}
     if args.plot is not None:
         import matplotlib
 
         matplotlib.use("Agg")
         from . import figures
 
-        fig = (
-            figures.tracking_errors([res])
-            if sc.model == "robot"
-            else figures.disturbance_estimates([res])
-        )
+        fig = figures.tracking_errors([res]) if robot else figures.disturbance_estimates([res])
         figures.save(fig, args.plot, "--plot")
     if args.json:
         print(json.dumps(out, indent=2))
     else:
-        print(f"{sc.title}: {out['observer']} + {out['controller']}")
+        print(
+            f"{sc.title}: {out['observer']} + {out['controller']}"
+            + (f" (sampled, Ts = {res.Ts:g} s, {res.design})" if sampled else "")
+        )
         for k, v in out["metrics"].items():
             print(f"  {k:26s} {v}")
     return 0

@@ -34,6 +34,7 @@ __all__ = [
     "noise_gain",
     "phase_lag_reduction",
     "save",
+    "sensitivity_sweeps",
     "step_comparison",
     "tracking_errors",
     "ts_sweep",
@@ -435,6 +436,51 @@ def campaign_boxplots(
         ax.tick_params(axis="x", labelsize=7)
         ax.grid(True, axis="y", alpha=0.3)
     fig.suptitle(f"{result.campaign.scenario.name}: {result.runs} randomized plants", fontsize=9)
+    return fig
+
+
+# --- the robot as built ---------------------------------------------------------------------
+
+_SWEEP_LABELS = {
+    "Ts": ("Sample time (ms)", 1e3),
+    "delay_samples": ("Delay (samples)", 1.0),
+    "sigma_xy_mm": ("Position noise (mm)", 1.0),
+    "cutoff_rad_s": ("Velocity filter cut-off (rad/s)", 1.0),
+    "coulomb_n": ("Coulomb friction per wheel (N)", 1.0),
+    "mismatch": ("Model mismatch (relative)", 1.0),
+}
+
+
+def sensitivity_sweeps(sweeps: dict[str, object]) -> Figure:
+    """TESO+LPD / SESO+NPD ratio of each tracking index along each sweep (> 1: SESO+NPD better).
+
+    ``sweeps`` maps a parameter name to an :class:`omr_freq.sensitivity.Sweep`.
+    """
+    n = len(sweeps)
+    cols = 3
+    rows = (n + cols - 1) // cols
+    fig = Figure(figsize=(9.0, 2.8 * rows + 0.4), layout="constrained")
+    axs = fig.subplots(rows, cols, squeeze=False, sharey=True).ravel()
+    for ax, (param, sw) in zip(axs, sweeps.items(), strict=False):
+        label, scale = _SWEEP_LABELS.get(param, (param, 1.0))
+        ratio = sw.advantage
+        for k, name in enumerate(sw.index_names):
+            ax.plot(
+                scale * sw.values,
+                ratio[:, k],
+                marker="o",
+                ms=3,
+                lw=1.2,
+                label=_INDEX_LABELS.get(name, name).split(" (")[0],
+            )
+        ax.axhline(1.0, color="k", lw=0.8, ls=":")
+        ax.set_xlabel(label)
+        ax.grid(True, alpha=0.3)
+    for ax in axs[n:]:
+        ax.set_visible(False)
+    for r in range(rows):
+        axs[r * cols].set_ylabel("TESO+LPD / SESO+NPD")
+    axs[0].legend(fontsize=7)
     return fig
 
 

@@ -22,6 +22,7 @@ from matplotlib.figure import Figure
 from . import figures, metrics, montecarlo
 from .claims import Claim, evaluate_claims
 from .claims_noise import SENSORS, equal_noise
+from .claims_time import PAPER_TABLE2, PAPER_TABLE3
 from .controllers import NPD
 from .discrete import DESIGNS, TsSweep, discrete_disturbance_response, sweep_Ts
 from .errors import ReportError
@@ -31,7 +32,9 @@ from .montecarlo import CampaignResult
 from .noise import EqualNoiseComparison
 from .params import CHANNELS, OBSERVERS, RobotParams, check_wo
 from .robustness import INDICES, campaign_for, summary_dict, win_fraction
+from .sampled import SampledResult
 from .scenarios import SCENARIOS, run_scenario
+from .sensitivity import IDEAL, PAIRS, REALISTIC, Sweep, all_sweeps, run_config
 from .simulate import SimulationResult
 from .stability import THEOREM1_DERIVATION, THEOREM2_DERIVATION, BoundCheck, standard_checks
 from .symbolic import derive, to_typst
@@ -391,6 +394,8 @@ class RealRobotResults:
     sweep: TsSweep
     equal_noise: dict[str, EqualNoiseComparison]
     Ts_s: float
+    runs: dict[tuple[str, str, str], SampledResult]
+    sweeps: dict[str, Sweep]
 
 
 def _real_robot() -> tuple[RealRobotResults, dict[str, Figure]]:
@@ -404,7 +409,15 @@ def _real_robot() -> tuple[RealRobotResults, dict[str, Figure]]:
         "tssweep": figures.ts_sweep(sweep),
         "eqnoise": figures.equal_noise(eq),
     }
-    return RealRobotResults(sweep, eq, ts), figs
+    runs = {
+        (traj, label, f"{o}+{c}"): run_config(traj, o, c, cfg)
+        for traj in ("circle", "square")
+        for label, cfg in (("ideal, sampled", IDEAL), ("realistic", REALISTIC))
+        for o, c in PAIRS
+    }  # fmt: skip
+    sweeps = all_sweeps(executor=montecarlo.default_executor())
+    figs["sweeps"] = figures.sensitivity_sweeps(sweeps)
+    return RealRobotResults(sweep, eq, ts, runs, sweeps), figs
 
 
 def _dc_gain_table(sweep: TsSweep, Ts: float) -> str:
@@ -428,6 +441,61 @@ def _equal_noise_table(eq: dict[str, EqualNoiseComparison]) -> str:
     w = next(iter(eq.values())).omega_eval[-1]
     return _table(["velocity from", "observer", "wo (rad/s)", "std F^ (N)", "bandwidth (rad/s)",
                    f"phase at {w:g} rad/s (deg)", "rise (s)"], rows)  # fmt: skip
+
+
+def _sampled_section(fig_paths: dict[str, str], rr: RealRobotResults) -> str:
+    rows = []
+    for (traj, label, pair), r in rr.runs.items():
+        m = r.tracking_indices()
+        rows.append(
+            [traj, label, pair.upper()]
+            + [_num(m[k], 4) for k in INDICES]
+            + [_num(m["peak_voltage"], 3), f"{100 * max(r.saturation_fraction):.1f} %"]
+        )
+    paper = []
+    for traj, table in (("circle", PAPER_TABLE2), ("square", PAPER_TABLE3)):
+        for key, vals in table.items():
+            paper.append([traj, "paper's experiment", key.replace("_", "+").upper()]
+                         + [_num(v, 4) for v in vals] + ["-", "-"])  # fmt: skip
+    table = _table(["trajectory", "robot", "pair", *INDICES, "peak |u| (V)", "saturated"],
+                   rows + paper)  # fmt: skip
+    b = REALISTIC
+    s, fr, mm = b.sensors, b.friction, b.mismatch
+    return f"""
+== The sampled-data loop: the robot as built
+The continuous robot runs with the controller and a discrete observer (current form) at
+$T_s$ = {1e3 * b.Ts:g} ms, a zero-order hold on the wheel voltages, and in the *realistic* case
+OptiTrack position noise ({s.sigma_xy_mm:g} mm, {s.sigma_theta_mrad:g} mrad), velocity from a
+second-order filtered difference ({s.cutoff_rad_s:g} rad/s), $plus.minus$ {b.u_limit_v:g} V
+saturation, Coulomb and viscous wheel friction ({fr.coulomb_n[0]:g} N, {fr.viscous_n_s_m[0]:g} N s/m
+per wheel, tanh-regularized) and a plant {100 * mm.rel_m:g} % heavier, with
+{100 * mm.rel_Iv:g} % more inertia and damping than the model the observer and
+controller use. These values are assumptions: the paper states none of them.
+#[#set text(size: 7.5pt)
+{table}]
+The realistic robot moves our absolute values towards the experiment's but not onto them; the
+ordering of the pairs, and SESO+NPD's advantage of about three on IAExy, survive.
+#figure(image("{fig_paths["sweeps"]}", width: 100%),
+  caption: [How the TESO+LPD / SESO+NPD ratio of each index moves along each sweep of the
+  realistic robot (circle; > 1: SESO+NPD tracks better). A transport delay of 30-40 samples
+  is where SESO+NPD loses.])
+"""
+
+
+_SENSOR_TEXT = {"velocity_sensor": "a velocity sensor", "position_only": "the position"}
+
+
+def _equal_noise_verdict(eq: dict[str, EqualNoiseComparison]) -> str:
+    parts = []
+    for kind, c in eq.items():
+        best = c.best()
+        won = [k for k, v in best.items() if v == "seso"]
+        winners = sorted(set(best.values()))
+        parts.append(
+            f"with velocity from {_SENSOR_TEXT.get(kind, kind)}, SESO wins {len(won)} of "
+            f"{len(best)} metrics (winners: {', '.join(w.upper() for w in winners)})"
+        )
+    return _s("At equal noise, " + "; ".join(parts) + ".")
 
 
 def _real_robot_section(fig_paths: dict[str, str], rr: RealRobotResults) -> str:
@@ -465,9 +533,10 @@ position by a backward difference). Then lag and speed are compared (ledger:
 #figure(image("{fig_paths["eqnoise"]}", width: 80%),
   caption: [Bandwidth and phase lag at equal noise: the observer with the least noise per unit of
   bandwidth can afford the highest $omega_o$.])
-At equal noise SESO is slowest and lags most in both cases: its direct feed-through of the velocity
-innovation passes white noise unfiltered, so matching its noise lets TESO and RESO raise $omega_o$
-far enough to overtake it. Its advantage at equal $omega_o$ is real but is bought with noise.
+{_equal_noise_verdict(rr.equal_noise)} SESO's direct feed-through of the velocity
+innovation passes white noise unfiltered, so matching its noise lets TESO and RESO raise
+$omega_o$ until they are at least as fast: its advantage at equal $omega_o$ is bought with noise.
+{_sampled_section(fig_paths, rr)}
 """
 
 

@@ -158,3 +158,30 @@ def test_montecarlo_bad_input(argv, match, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert match in err and "Traceback" not in err, err
+
+
+def test_simulate_realistic(capsys):
+    argv = ["simulate", "circle", "--observer", "seso", "--controller", "npd", "--json"]
+    assert main([*argv, "--realistic"]) == 0
+    real = json.loads(capsys.readouterr().out)
+    assert real["sampled"] == {"Ts": 0.01, "design": "current", "delay_samples": 0}
+    assert 0.0 <= real["metrics"]["saturation_fraction"] <= 1.0
+    assert main([*argv, "--realistic", "--saturation", "1"]) == 0
+    clipped = json.loads(capsys.readouterr().out)["metrics"]
+    assert clipped["saturation_fraction"] > 0.5, "a 1 V limit must bind most of the time"
+    assert clipped["peak_voltage"] <= 1.0 + 1e-12
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["simulate", "circle", "--ts", "-1"], "`Ts`"),
+        (["simulate", "circle", "--delay", "-2"], "`delay_samples`"),
+        (["simulate", "circle", "--design", "foo"], "invalid choice: 'foo'"),
+        (["simulate", "circle", "--noise-mm", "-1"], "`sigma_xy_mm`"),
+    ],
+)
+def test_simulate_realistic_bad_input(argv, match, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert match in err and "Traceback" not in err, err

@@ -131,3 +131,12 @@ def test_campaign_boxplots():
     assert len(fig.axes) == 4
     assert len(fig.axes[0].get_xticklabels()) == 6, "one box per observer x controller"
     assert 0.0 <= win_fraction(r, "iae_xy") <= 1.0
+
+
+def test_sensitivity_sweeps_figure():
+    from omr_freq import sensitivity
+
+    sw = {"coulomb_n": sensitivity.sweep("coulomb_n", (0.0, 5.0), duration=5.0)}
+    fig = figures.sensitivity_sweeps(sw)
+    visible = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(visible) == 1 and len(visible[0].get_lines()) == 4 + 1, "4 indices and the 1-line"
