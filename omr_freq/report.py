@@ -1,5 +1,7 @@
 """The PDF report: assembles derivations, figures and the claims ledger into typst, compiles to PDF.
 
+The runs it shows come from :mod:`omr_freq.experiments`.
+
 It computes nothing of its own: every number comes from :mod:`omr_freq.claims`,
 :mod:`omr_freq.frequency` and :mod:`omr_freq.symbolic`, every picture from :mod:`omr_freq.figures`.
 The PDF is compiled in a temporary folder and moved into place only when complete.
@@ -13,30 +15,27 @@ import platform
 import subprocess
 import tempfile
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from . import figures, metrics, montecarlo
+from . import experiments, figures, metrics
 from .claims import Claim, evaluate_claims
-from .claims_noise import SENSORS, equal_noise
 from .claims_time import PAPER_TABLE2, PAPER_TABLE3
-from .controllers import NPD
-from .discrete import DESIGNS, TsSweep, discrete_disturbance_response, sweep_Ts
+from .discrete import TsSweep
 from .errors import ReportError
+from .experiments import RealRobotResults, TimeDomainResults
 from .frequency import FrequencyComparison, compare, sweep_wo
 from .io import atomic_path, check_writable
 from .montecarlo import CampaignResult
 from .noise import EqualNoiseComparison
 from .params import CHANNELS, OBSERVERS, RobotParams, check_wo
-from .robustness import INDICES, campaign_for, summary_dict, win_fraction
-from .sampled import SampledResult
-from .scenarios import SCENARIOS, run_scenario
-from .sensitivity import IDEAL, PAIRS, REALISTIC, Sweep, all_sweeps, run_config
+from .robustness import INDICES, summary_dict, win_fraction
+from .scenarios import SCENARIOS
+from .sensitivity import REALISTIC
 from .simulate import SimulationResult
-from .stability import THEOREM1_DERIVATION, THEOREM2_DERIVATION, BoundCheck, standard_checks
+from .stability import THEOREM1_DERIVATION, THEOREM2_DERIVATION, BoundCheck
 from .symbolic import derive, to_typst
 
 __all__ = ["build_report", "typst_source"]
@@ -269,10 +268,12 @@ def _bounds_table(checks: Sequence[BoundCheck]) -> str:
     )
 
 
-def _time_domain_section(fig_paths: dict[str, str], td: TimeDomainResults) -> str:
+def _time_domain_section(
+    fig_paths: dict[str, str], td: TimeDomainResults, captions: Captions
+) -> str:
     figs = "\n".join(
         f'#figure(image("{fig_paths[key]}", width: {width}), caption: [{_s(caption)}])'
-        for key, width, caption in td.figure_captions
+        for key, width, caption in captions
     )
     return f"""
 = Time domain (Secs. 4.2 and 5)
@@ -304,17 +305,6 @@ sampling or delay in the model), so the ledger compares ratios and orderings.
 """
 
 
-@dataclass(frozen=True)
-class TimeDomainResults:
-    """The runs and checks the time-domain chapter shows (computed by :func:`_time_domain`)."""
-
-    estimation: dict[str, dict[str, SimulationResult]]
-    matrix: dict[tuple[str, str, str], SimulationResult]
-    bounds: tuple[BoundCheck, ...]
-    figure_captions: tuple[tuple[str, str, str], ...]
-
-
-_ESTIMATION = ("peaking-posture", "peaking-velocity", "sinusoid", "stochastic")
 _CAPTIONS = {
     "peaking-posture": "Fig. 6 analogue: step f_x = 10 N, 0.2 m initial posture estimation error.",
     "peaking-velocity": "Fig. 7 analogue: 0.2 m posture and 0.2 m/s velocity estimation errors.",
@@ -322,102 +312,49 @@ _CAPTIONS = {
     "stochastic": "Fig. 9 analogue: d_x = 5 + 2 r(t) N, r standard normal held 0.01 s, seed 0.",
 }
 
+Captions = tuple[tuple[str, str, str], ...]
 
-def _time_domain() -> tuple[TimeDomainResults, dict[str, Figure]]:
-    estimation = {n: {o: run_scenario(n, o, "lpd") for o in OBSERVERS} for n in _ESTIMATION}
-    matrix = {
-        (traj, o, c): run_scenario(traj, o, c)
-        for traj in ("circle", "square") for o in OBSERVERS for c in ("lpd", "npd")
-    }  # fmt: skip
-    bounds = standard_checks("npd")
+
+def _time_domain_figures(td: TimeDomainResults) -> tuple[dict[str, Figure], Captions]:
+    """The chapter's figures and their (key, width, caption), in order."""
     figs: dict[str, Figure] = {}
     captions: list[tuple[str, str, str]] = []
-    for n in _ESTIMATION:
-        figs[f"est_{n}"] = figures.disturbance_estimates(list(estimation[n].values()))
-        captions.append((f"est_{n}", "80%", _CAPTIONS[n]))
-    ee = np.linspace(-0.1, 0.1, 801)
-    curves = {}
-    for a in (2.0, 10.0, 100.0):
-        kp, kd = NPD(alpha_p=a, alpha_d=a).gains(ee, np.ones_like(ee))
-        curves[f"alpha = {a:g}, beta = 1.5"] = (kp, kd)
-    figs["gains"] = figures.gain_curves(ee, curves)
-    captions.append(
-        (
-            "gains",
-            "70%",
-            "Figs. 3-4: NPD gains against e e' (wc = 2.5 rad/s); "
-            "high while the error moves away from zero (e e' > 0).",
-        )
-    )
+    for n, runs in td.estimation.items():
+        figs[f"est_{n}"] = figures.disturbance_estimates(list(runs.values()))
+        captions.append((f"est_{n}", "80%", _CAPTIONS.get(n, n)))
+    figs["gains"] = figures.gain_curves(td.gain_ee, td.gain_curves)
+    captions.append(("gains", "70%", "Figs. 3-4: NPD gains against e e' (wc = 2.5 rad/s); "
+                     "high while the error moves away from zero (e e' > 0)."))  # fmt: skip
     for traj, fig_no in (("circle", "11"), ("square", "12")):
-        pair = [matrix[(traj, "teso", "lpd")], matrix[(traj, "seso", "npd")]]
+        pair = [td.matrix[(traj, "teso", "lpd")], td.matrix[(traj, "seso", "npd")]]
+        name = traj.capitalize()
         figs[f"xy_{traj}"] = figures.xy_path(pair)
-        captions.append(
-            (
-                f"xy_{traj}",
-                "55%",
-                f"{traj.capitalize()} (Fig. {fig_no} analogue): "
-                "path of TESO+LPD and SESO+NPD against the reference.",
-            )
-        )
         figs[f"err_{traj}"] = figures.tracking_errors(pair)
-        captions.append((f"err_{traj}", "80%", f"{traj.capitalize()}: tracking errors."))
         figs[f"dist_{traj}"] = figures.disturbance_estimates(pair, channel=0)
-        captions.append(
-            (
-                f"dist_{traj}",
-                "80%",
-                f"{traj.capitalize()}: x-channel total "
-                "disturbance and its estimates (TESO starts with a 0.8 m posture "
-                "estimation error on the circle)."
-                if traj == "circle"
-                else f"{traj.capitalize()}: x-channel disturbance estimates.",
-            )
-        )
         figs[f"u_{traj}"] = figures.control_voltages(pair[1])
-        captions.append(
-            (
-                f"u_{traj}",
-                "75%",
-                f"{traj.capitalize()}: wheel voltages of SESO+NPD against the motors' 24 V rating.",
-            )
-        )
         figs[f"k_{traj}"] = figures.controller_gains(pair[1])
-        captions.append((f"k_{traj}", "75%", f"{traj.capitalize()}: NPD gains over time."))
-    return TimeDomainResults(estimation, matrix, bounds, tuple(captions)), figs
+        dist = ("x-channel total disturbance and its estimates (TESO starts with a 0.8 m "
+                "posture estimation error on the circle)." if traj == "circle"
+                else "x-channel disturbance estimates.")  # fmt: skip
+        captions += [
+            (f"xy_{traj}", "55%", f"{name} (Fig. {fig_no} analogue): path of TESO+LPD and "
+             "SESO+NPD against the reference."),
+            (f"err_{traj}", "80%", f"{name}: tracking errors."),
+            (f"dist_{traj}", "80%", f"{name}: {dist}"),
+            (f"u_{traj}", "75%", f"{name}: wheel voltages of SESO+NPD against the motors' 24 V "
+             "rating."),
+            (f"k_{traj}", "75%", f"{name}: NPD gains over time."),
+        ]  # fmt: skip
+    return figs, tuple(captions)
 
 
-@dataclass(frozen=True)
-class RealRobotResults:
-    """What the chapter on sampling and noise shows (computed by :func:`_real_robot`)."""
-
-    sweep: TsSweep
-    equal_noise: dict[str, EqualNoiseComparison]
-    Ts_s: float
-    runs: dict[tuple[str, str, str], SampledResult]
-    sweeps: dict[str, Sweep]
-
-
-def _real_robot() -> tuple[RealRobotResults, dict[str, Figure]]:
-    ts = 0.01
-    sweep = sweep_Ts(5.0)
-    eq = {k: equal_noise(k) for k in SENSORS}
-    figs = {
-        "dbode": figures.discrete_bode(
-            [discrete_disturbance_response("seso", 5.0, ts, d) for d in DESIGNS]
-        ),
-        "tssweep": figures.ts_sweep(sweep),
-        "eqnoise": figures.equal_noise(eq),
+def _real_robot_figures(rr: RealRobotResults) -> dict[str, Figure]:
+    return {
+        "dbode": figures.discrete_bode(list(rr.discrete_responses)),
+        "tssweep": figures.ts_sweep(rr.sweep),
+        "eqnoise": figures.equal_noise(rr.equal_noise),
+        "sweeps": figures.sensitivity_sweeps(rr.sweeps),
     }
-    runs = {
-        (traj, label, f"{o}+{c}"): run_config(traj, o, c, cfg)
-        for traj in ("circle", "square")
-        for label, cfg in (("ideal, sampled", IDEAL), ("realistic", REALISTIC))
-        for o, c in PAIRS
-    }  # fmt: skip
-    sweeps = all_sweeps(executor=montecarlo.default_executor())
-    figs["sweeps"] = figures.sensitivity_sweeps(sweeps)
-    return RealRobotResults(sweep, eq, ts, runs, sweeps), figs
 
 
 def _dc_gain_table(sweep: TsSweep, Ts: float) -> str:
@@ -540,16 +477,6 @@ $omega_o$ until they are at least as fast: its advantage at equal $omega_o$ is b
 """
 
 
-#: Robustness campaigns of the report: (scenario, runs).
-_CAMPAIGNS = (("circle", 1000), ("square", 300))
-
-
-def _robustness() -> tuple[dict[str, CampaignResult], dict[str, Figure]]:
-    results = {name: montecarlo.run(campaign_for(name), runs, seed=0) for name, runs in _CAMPAIGNS}
-    figs = {f"mc_{name}": figures.campaign_boxplots(r) for name, r in results.items()}
-    return results, figs
-
-
 def _robustness_section(fig_paths: dict[str, str], results: dict[str, CampaignResult]) -> str:
     parts = []
     for name, r in results.items():
@@ -598,6 +525,7 @@ def typst_source(
     td: TimeDomainResults | None = None,
     rr: RealRobotResults | None = None,
     mc: dict[str, CampaignResult] | None = None,
+    td_captions: Captions = (),
 ) -> str:
     """The typst document for already computed results and figure files (relative paths).
 
@@ -608,7 +536,7 @@ def typst_source(
     built = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     version_rows = [[k, val] for k, val in v.items()] + [["commit", _commit()], ["built", built]]
     seso = derive("seso")
-    time_domain = _time_domain_section(fig_paths, td) if td is not None else ""
+    time_domain = _time_domain_section(fig_paths, td, td_captions) if td is not None else ""
     real_robot = _real_robot_section(fig_paths, rr) if rr is not None else ""
     robustness = _robustness_section(fig_paths, mc) if mc is not None else ""
     return f"""
@@ -735,12 +663,15 @@ def build_report(
     say("evaluating the claims ledger (simulates the time-domain scenarios)")
     claims = evaluate_claims(wo, progress=lambda cid: say(f"  claim {cid}"))
     say("running the observer x controller matrix and the theorem checks")
-    td, td_figs = _time_domain()
-    say("discrete observers and the noise trade-off")
-    rr, rr_figs = _real_robot()
+    td = experiments.time_domain()
+    say("discrete observers, the noise trade-off and the sampled-data robot")
+    rr = experiments.real_robot()
     say("robustness campaigns (compiled engine)")
-    mc, mc_figs = _robustness()
+    mc = experiments.robustness(progress=say)
     say("drawing figures")
+    td_figs, td_captions = _time_domain_figures(td)
+    rr_figs = _real_robot_figures(rr)
+    mc_figs = {f"mc_{name}": figures.campaign_boxplots(r) for name, r in mc.items()}
     figs = (
         td_figs
         | rr_figs
@@ -760,7 +691,9 @@ def build_report(
             figures.save(fig, tmpdir / f"{key}.svg")
             paths[key] = f"{key}.svg"
         src = tmpdir / "report.typ"
-        src.write_text(typst_source(paths, claims, cmp, params, td, rr, mc), encoding="utf-8")
+        src.write_text(
+            typst_source(paths, claims, cmp, params, td, rr, mc, td_captions), encoding="utf-8"
+        )
         say("compiling the PDF with typst")
         with atomic_path(out) as tmp_pdf:
             try:

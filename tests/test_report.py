@@ -59,8 +59,12 @@ def test_report_has_vector_figures(built):
 def test_failed_build_leaves_no_file(tmp_path, monkeypatch):
     out = tmp_path / "r.pdf"
     monkeypatch.setattr(report, "typst_source", lambda *a, **k: "#let x = (\n")  # broken typst
-    for stage in ("_time_domain", "_real_robot", "_robustness"):  # not needed to reach typst
-        monkeypatch.setattr(report, stage, lambda: (None, {}))
+    # The runs are not needed to reach typst: stand-ins keep the test fast.
+    monkeypatch.setattr(report.experiments, "time_domain", lambda: None)
+    monkeypatch.setattr(report.experiments, "real_robot", lambda: None)
+    monkeypatch.setattr(report.experiments, "robustness", lambda progress=None: {})
+    monkeypatch.setattr(report, "_time_domain_figures", lambda td: ({}, ()))
+    monkeypatch.setattr(report, "_real_robot_figures", lambda rr: {})
     with pytest.raises(ReportError, match="typst"):
         report.build_report(out)
     assert list(tmp_path.iterdir()) == [], "a failed build left files behind"
