@@ -534,7 +534,8 @@ def typst_source(
     v = _versions()
     counts = {k: sum(c.verdict == k for c in claims) for k in ("holds", "partly", "fails")}
     built = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    version_rows = [[k, val] for k, val in v.items()] + [["commit", _commit()], ["built", built]]
+    commit = _commit()  # two git calls: once per report
+    version_rows = [[k, val] for k, val in v.items()] + [["commit", commit], ["built", built]]
     seso = derive("seso")
     time_domain = _time_domain_section(fig_paths, td, td_captions) if td is not None else ""
     real_robot = _real_robot_section(fig_paths, rr) if rr is not None else ""
@@ -552,7 +553,7 @@ def typst_source(
   #v(2pt)
   {_s(_CITATION)}
   #v(2pt)
-  #text(size: 9pt)[{_s(f"omr_freq {v['omr_freq']}, commit {_commit()}, built {built}")}]
+  #text(size: 9pt)[{_s(f"omr_freq {v['omr_freq']}, commit {commit}, built {built}")}]
 ]
 
 #block(fill: luma(245), inset: 8pt, radius: 3pt)[
