@@ -9,7 +9,8 @@ Cases (medians over repeats, every baseline run in this same process):
   the engine at rtol 1e-10 (checked against solve_ivp at rtol 1e-10 as well);
 * cold: a fresh interpreter to the first engine result (compiled code from numba's cache);
 * montecarlo: 1000 runs of the 30 s circle with randomized parameters and initial conditions,
-  both cores, and the accuracy of a sample of those runs;
+  both cores, and the accuracy of every one of those runs (each draw re-run on the grid at the
+  campaign's settings and against DOP853 at rtol 1e-10);
 * scaling: wall time for 10, 100, 1000 runs.
 
 Writes ``reports/benchmarks.json`` (atomically) and prints a table.
@@ -42,7 +43,9 @@ from omr_freq.params import RobotParams  # noqa: E402
 from omr_freq.scenarios import CircleReference, run, scenario  # noqa: E402
 
 DT = 0.01
-ENGINE_TOL = {"rtol": 5e-7, "atol": 1e-9}  # the campaign default
+_DEFAULT = mc.Campaign(scenario("circle"))
+ENGINE_TOL = {"rtol": _DEFAULT.rtol, "atol": _DEFAULT.atol, "method": _DEFAULT.method}
+DOP853_TOL = {"rtol": 5e-7, "atol": 1e-9, "method": "DOP853"}  # the campaigns' first default
 MATCHED_TOL = {"rtol": 1e-7, "atol": 1e-9}  # solve_ivp/python-control tolerance for <= 1e-6 m
 TARGETS = {
     "single_ratio_vs_interconnect": 1000.0,
@@ -111,6 +114,10 @@ def _monolithic(obs, ctrl) -> ct.NonlinearIOSystem:
     return ct.nlsys(update, lambda t, x, u, params: x[:3], inputs=0, outputs=3, states=12)
 
 
+def _note(tol: dict) -> str:
+    return f"{tol['method']} rtol {tol['rtol']:g} atol {tol['atol']:g}"
+
+
 def single() -> dict:
     sc = replace(scenario("circle"), dt_output=DT)
     loop = engine.prepare_scenario(sc, "seso", "npd")
@@ -142,9 +149,10 @@ def single() -> dict:
         add(label, sec, resp.outputs[:3].T, 3, note, resp)
     sec, r = _median_time(lambda: run(sc, "seso", "npd", **MATCHED_TOL), 5)
     add("solve_ivp (omr_freq.simulate)", sec, r.q, 5, "DOP853 rtol 1e-7 atol 1e-9", r)
-    loop.solve(**ENGINE_TOL, dt_output=DT)
-    sec, r = _median_time(lambda: loop.solve(**ENGINE_TOL, dt_output=DT), 200)
-    add("engine: state on the grid", sec, r.q, 200, "DOP853 rtol 5e-7 atol 1e-9", r)
+    for tol in (DOP853_TOL, ENGINE_TOL):
+        loop.solve(**tol, dt_output=DT)
+        sec, r = _median_time(lambda tol=tol: loop.solve(**tol, dt_output=DT), 200)
+        add("engine: state on the grid", sec, r.q, 200, _note(tol), r)
     sec, r = _median_time(
         lambda: loop.solve(**ENGINE_TOL, dt_output=DT).to_simulation_result(), 100
     )
@@ -171,7 +179,7 @@ COLD = (
     "import time; t0 = time.perf_counter(); "
     "from omr_freq import engine; from omr_freq.scenarios import scenario; "
     "t1 = time.perf_counter(); "
-    "r = engine.run(scenario('circle'), 'seso', 'npd', rtol=5e-7, atol=1e-9, dt_output=0.01); "
+    f"r = engine.run(scenario('circle'), 'seso', 'npd', dt_output=0.01, **{ENGINE_TOL!r}); "
     "t2 = time.perf_counter(); print(t1 - t0, t2 - t1)"
 )
 IMPORT_CONTROL = (
@@ -217,23 +225,13 @@ def montecarlo(baseline_s: float, ivp_s: float) -> dict:
     mc.run(c, runs=100, seed=0)  # the shared pool up and warm
     times = []
     result = None
-    for rep in range(3):
+    for rep in range(5):
         t0 = time.perf_counter()
         result = mc.run(c, runs=1000, seed=rep)
         times.append(time.perf_counter() - t0)
     med = statistics.median(times)
-    # Accuracy of sampled runs against rtol 1e-10 (same plant, same start).
-    loop0 = engine.prepare_scenario(c.scenario, "seso", "npd", actuation="voltage")
-    errors = []
-    for i in range(0, 1000, 100):
-        plant = replace(
-            loop0.nominal,
-            **{k: getattr(loop0.nominal, k) * v[i] for k, v in result.parameters.items()},
-        )
-        loop = loop0.with_plant(plant).with_initial(result.q0[i], result.q_dot0[i])
-        a = loop.solve(c.rtol, c.atol, dt_output=DT)
-        b = loop.solve(1e-10, 1e-12, dt_output=DT)
-        errors.append(float(np.abs(a.q - b.q).max()))
+    # Accuracy of every run against DOP853 at rtol 1e-10 (same plant, same start).
+    errors = result.accuracy(progress=False)[("seso", "npd")]
     scaling = []
     for n in (10, 100, 1000):
         sec = med if n == 1000 else _median_time(lambda n=n: mc.run(c, runs=n, seed=5), 3)[0]
@@ -242,12 +240,16 @@ def montecarlo(baseline_s: float, ivp_s: float) -> dict:
         "case": "1000 runs, 30 s circle, SESO + NPD, +-20 % m Iv p0 p1, +-10 % p2, q0 +-5 cm",
         "workers": mc._workers(mc.default_executor()),
         "median_s": med,
+        "repeat_s": times,
         "runs_per_s": 1000 / med,
         "speedup_vs_interconnect_default": (1000 / med) * baseline_s,
         "speedup_vs_solve_ivp": (1000 / med) * ivp_s,
+        "method": c.method,
         "rtol": c.rtol,
         "atol": c.atol,
-        "max_q_error_m_sampled": max(errors),
+        "accuracy_checked_runs": int(np.count_nonzero(np.isfinite(errors))),
+        "max_q_error_m": float(np.nanmax(errors)),
+        "median_q_error_m": float(np.nanmedian(errors)),
         "failed_runs": len(result.failures),
         "scaling": scaling,
     }
@@ -261,10 +263,10 @@ def main() -> int:
     ivp = rows[("solve_ivp (omr_freq.simulate)", "DOP853 rtol 1e-7 atol 1e-9")]["median_s"]
     c = cold()
     m = montecarlo(base, ivp)
-    eng = rows[("engine: state on the grid", "DOP853 rtol 5e-7 atol 1e-9")]
+    eng = rows[("engine: state on the grid", _note(ENGINE_TOL))]
     verdict = {
         "single_ratio_vs_interconnect": eng["speedup_vs_interconnect_default"],
-        "accuracy_m": max(eng["max_q_error_m"], m["max_q_error_m_sampled"]),
+        "accuracy_m": max(eng["max_q_error_m"], m["max_q_error_m"]),
         "cold_start_s": c["median_wall_s"],
         "montecarlo_runs_per_s": m["runs_per_s"],
     }
@@ -305,8 +307,9 @@ def main() -> int:
           f"{c['import_python_control_alone_s']:.2f} s)")  # fmt: skip
     print(f"monte carlo: {m['runs_per_s']:.0f} runs/s on {m['workers']} workers "
           f"({m['median_s']:.2f} s for 1000), x{m['speedup_vs_interconnect_default']:.0f} vs "
-          f"interconnect, x{m['speedup_vs_solve_ivp']:.0f} vs solve_ivp; max |dq| of sampled "
-          f"runs {m['max_q_error_m_sampled']:.1e} m")  # fmt: skip
+          f"interconnect, x{m['speedup_vs_solve_ivp']:.0f} vs solve_ivp; {m['method']} rtol "
+          f"{m['rtol']:g}: max |dq| over all {m['accuracy_checked_runs']} runs "
+          f"{m['max_q_error_m']:.1e} m (median {m['median_q_error_m']:.1e} m)")  # fmt: skip
     print("scaling: " + ", ".join(f"{r['runs']} runs {r['median_s']:.3f} s" for r in m["scaling"]))
     for k, v in verdict.items():
         print(f"target {k}: {v:.4g} (target {TARGETS[k]:g}) -> {'met' if met[k] else 'NOT met'}")

@@ -133,6 +133,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.2,
         help="relative half-width of the uniform spread of m, Iv and p1 (default 0.2)",
     )
+    mc.add_argument(
+        "--accuracy",
+        type=int,
+        default=0,
+        metavar="N",
+        help="re-run the first N draws of every pair against a DOP853 rtol 1e-10 reference and "
+        "report the largest position error (default 0: skip)",
+    )
     mc.add_argument("--json", action="store_true", help="print the summary as JSON")
     mc.add_argument(
         "--out", type=Path, default=None, help="write every run (.csv) or the whole result (.json)"
@@ -318,6 +326,11 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         )
     if args.jobs is not None and args.jobs <= 0:
         raise ParameterError(f"`--jobs` must be a positive integer, got {args.jobs}")
+    if not 0 <= args.accuracy <= args.runs:
+        raise ParameterError(
+            f"`--accuracy` must be a number of draws in [0, --runs = {args.runs}], got "
+            f"{args.accuracy}"
+        )
     if args.out is not None:
         check_writable(args.out, "--out", (".csv", ".json"))
     from . import montecarlo
@@ -333,6 +346,16 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         with ProcessPoolExecutor(max_workers=args.jobs) as pool:
             result = montecarlo.run(campaign, args.runs, args.seed, pool)
     summary = summary_dict(result)
+    if args.accuracy:
+        errors = result.accuracy(args.accuracy)
+        summary["accuracy"] = {  # a pair whose re-runs all failed has no error to report: null
+            "draws_per_pair": args.accuracy,
+            "reference": "DOP853 rtol 1e-10 atol 1e-12",
+            "max_q_error_m": {
+                f"{o}+{c}": max((float(v) for v in e if math.isfinite(v)), default=None)
+                for (o, c), e in errors.items()
+            },
+        }
     if args.out is not None:
         with atomic_path(args.out, "--out") as tmp:
             if args.out.suffix.lower() == ".csv":
@@ -354,6 +377,17 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
             )
             print(f"  {pair:9s} {cells}")
         print(f"  (median [5 %, 95 %]; failed runs: {summary['failed_runs']})")
+        it = summary["integrator"]
+        print(f"  integrator: {it['method']} rtol {it['rtol']:g} atol {it['atol']:g}")
+        if "accuracy" in summary:
+            worst = max(
+                (v for v in summary["accuracy"]["max_q_error_m"].values() if v is not None),
+                default=math.nan,
+            )
+            print(
+                f"  largest position error over the first {args.accuracy} draws of every pair: "
+                f"{worst:.2e} m (against DOP853 at rtol 1e-10)"
+            )
     return 0
 
 

@@ -20,13 +20,20 @@ control law (8)-(11)), and nothing of it is written again here as formulas:
 The tests hold the engine against :mod:`omr_freq.simulate` (solve_ivp), against the python-control
 ``interconnect`` of the same blocks and against matrix exponentials of the linear x-channel loops.
 
-Integrator: DOP853 (Dormand-Prince 8(5,3), Hairer's error estimator and 7th-order dense output)
-with the step-size control of scipy's ``solve_ivp`` (same tableau, read from scipy's own
-coefficient file, same initial step, same safety factors), so at equal tolerances the two take
-the same steps. Segments: the union of the reference's and the disturbances' breakpoints splits
-[0, T] and each segment is integrated with its own piece, restarted at the breakpoint (corners
-exact); outputs on a fixed grid come from the dense output, each breakpoint twice (left and right
-limit), exactly as in :mod:`omr_freq.simulate`.
+Integrators (``method``): DOP853 (Dormand-Prince 8(5,3), Hairer's error estimator and 7th-order
+dense output; the tableau read from scipy's own coefficient file) and RK45 (Dormand-Prince 5(4)
+with Shampine's 4th-order dense output, as solve_ivp's RK45), each with the step-size control of
+scipy's ``solve_ivp`` (same initial step, same safety factors), so at equal tolerances the engine
+and solve_ivp take the same steps. On this loop RK45 is the cheaper of the two at a given
+accuracy: the robot's own velocity poles (about -25 and -30 1/s) keep both methods' steps short
+(0.06-0.09 s on the circle at the campaign tolerances), which RK45 takes with 6 evaluations instead
+of DOP853's 12-16, and its error estimate is the more faithful one in the start-up transient (see
+``make bench`` and :class:`omr_freq.montecarlo.Campaign`).
+
+Segments: the union of the reference's and the disturbances' breakpoints splits [0, T] and each
+segment is integrated with its own piece, restarted at the breakpoint (corners exact); outputs on
+a fixed grid come from the dense output, each breakpoint twice (left and right limit), exactly as
+in :mod:`omr_freq.simulate`.
 
 Metrics without a grid (:meth:`Loop.metrics`, used by :mod:`omr_freq.montecarlo`): per accepted
 step, the dense output gives int |e| (4-point Gauss-Legendre, split at the sign changes of e found
@@ -65,6 +72,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ACTUATIONS",
+    "METHODS",
     "EngineResult",
     "Loop",
     "PlantModel",
@@ -167,6 +175,64 @@ def _sparse_rows(A: Array) -> tuple[Array, Array, Array]:
 
 
 _A_PTR, _A_COL, _A_VAL = _sparse_rows(_RK_A)
+
+
+# --- the Dormand-Prince 5(4) tableau (solve_ivp's RK45) ------------------------------------------
+#
+# Published constants (Dormand & Prince 1980; the dense output of Shampine 1986, as in Hairer,
+# Norsett & Wanner, Solving ODEs I, Sec. II.6), written here as fractions: importing the scipy
+# class that holds them costs the cold start 0.5 s. tests/test_engine.py checks every entry
+# against scipy's RK45, bit for bit.
+
+
+def _fractions(rows: list[list[tuple[int, int]]]) -> Array:
+    return np.array([[a / b for a, b in row] for row in rows], dtype=np.float64)
+
+
+_DP5_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0])
+_DP5_A = _fractions([
+    [(0, 1)] * 5,
+    [(1, 5), (0, 1), (0, 1), (0, 1), (0, 1)],
+    [(3, 40), (9, 40), (0, 1), (0, 1), (0, 1)],
+    [(44, 45), (-56, 15), (32, 9), (0, 1), (0, 1)],
+    [(19372, 6561), (-25360, 2187), (64448, 6561), (-212, 729), (0, 1)],
+    [(9017, 3168), (-355, 33), (46732, 5247), (49, 176), (-5103, 18656)],
+])  # fmt: skip
+_DP5_B = _fractions([[(35, 384), (0, 1), (500, 1113), (125, 192), (-2187, 6784), (11, 84)]])[0]
+# E = b(5th order) - b(4th order), over the 7 stages (the 7th is f(t + h, y_new): FSAL).
+_DP5_E = _fractions([[(-71, 57600), (0, 1), (71, 16695), (-71, 1920), (17253, 339200),
+                      (-22, 525), (1, 40)]])[0]  # fmt: skip
+# Dense output y(t + th h) = y + h sum_k th^k (K^T P)[:, k-1], k = 1..4.
+_DP5_P = _fractions([
+    [(1, 1), (-8048581381, 2820520608), (8663915743, 2820520608),
+     (-12715105075, 11282082432)],
+    [(0, 1)] * 4,
+    [(0, 1), (131558114200, 32700410799), (-68118460800, 10900136933),
+     (87487479700, 32700410799)],
+    [(0, 1), (-1754552775, 470086768), (14199869525, 1410260304),
+     (-10690763975, 1880347072)],
+    [(0, 1), (127303824393, 49829197408), (-318862633887, 49829197408),
+     (701980252875, 199316789632)],
+    [(0, 1), (-282668133, 205662961), (2019193451, 616988883), (-1453857185, 822651844)],
+    [(0, 1), (40617522, 29380423), (-110615467, 29380423), (69997945, 29380423)],
+])  # fmt: skip
+_DP5_A_PTR, _DP5_A_COL, _DP5_A_VAL = _sparse_rows(_DP5_A)
+
+
+def _dp5_dense_rows(P: Array) -> Array:
+    """The quartic th a1 + th^2 a2 + th^3 a3 + th^4 a4 (a_k = h K^T P[:, k-1]) in the nested form
+    of :func:`_dense1`: th (F0 + (1 - th) (F1 + th (F2 + (1 - th) F3))), F0 = y_new - y. Rows:
+    the stage weights of F1, F2, F3 (F1 = -(a2 + a3 + a4), F2 = -(a3 + 2 a4), F3 = a4)."""
+    return np.ascontiguousarray(
+        np.stack([-(P[:, 1] + P[:, 2] + P[:, 3]), -(P[:, 2] + 2.0 * P[:, 3]), P[:, 3]])
+    )
+
+
+_DP5_D = _dp5_dense_rows(_DP5_P)
+
+#: Integration methods of the engine, by solve_ivp's names; codes as the kernels see them.
+METHODS: tuple[str, ...] = ("DOP853", "RK45")
+_M_DOP853, _M_RK45 = 0, 1
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -542,27 +608,38 @@ def _step_metrics(t0, h, y_old, Fd, k, ix, P, met, ev, ed, p0, p1, wk):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _stage(s, h, y, K, ys):
-    """ys = y + h sum_m A[s, m] K[m] over the non-zero coefficients."""
+def _stage(s, h, y, K, ys, a_ptr, a_col, a_val):
+    """ys = y + h sum_m A[s, m] K[m] over the non-zero coefficients (A in CSR rows)."""
     n = y.shape[0]
     for i in range(n):
         ys[i] = y[i]
-    for p in range(_A_PTR[s], _A_PTR[s + 1]):
-        a = h * _A_VAL[p]
-        m = _A_COL[p]
+    for p in range(a_ptr[s], a_ptr[s + 1]):
+        a = h * a_val[p]
+        m = a_col[p]
         for i in range(n):
             ys[i] += a * K[m, i]
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _integrate(
-    x0, edges, ix, P, tgrid, goff, rtol, atol, bound, max_evals, want_metrics, X, met, info
-):
+    x0, edges, ix, P, tgrid, goff, rtol, atol, bound, max_evals, want_metrics, X, met, info,
+    method,
+):  # fmt: skip
     """Integrate segment by segment; dense output on the grid, metrics on request.
 
-    info = [status, t (failure), evaluations, accepted steps, rejected steps]; x0 is overwritten
-    with the final state.
+    method: _M_DOP853 or _M_RK45. info = [status, t (failure), evaluations, accepted steps,
+    rejected steps]; x0 is overwritten with the final state.
     """
+    if method == _M_RK45:
+        a_ptr, a_col, a_val, rk_c, rk_b = _DP5_A_PTR, _DP5_A_COL, _DP5_A_VAL, _DP5_C, _DP5_B
+        ns = 6
+        nse = 7  # the dense output needs no extra stage
+        err_exp = -1.0 / 5.0  # -1 / (error estimator order 4 + 1)
+    else:
+        a_ptr, a_col, a_val, rk_c, rk_b = _A_PTR, _A_COL, _A_VAL, _RK_C, _RK_B
+        ns = _NS
+        nse = _NSE
+        err_exp = _ERR_EXP
     n = x0.shape[0]
     nc = ix[_I_NC]
     robot = ix[_I_ROBOT]
@@ -576,7 +653,7 @@ def _integrate(
     dxb = np.empty(n)
     err5 = np.empty(n)
     err3 = np.empty(n)
-    Fd = np.empty((7, n))
+    Fd = np.zeros((7, n))  # RK45 leaves rows 4-6 at zero: its dense output is a quartic
     aux = np.zeros(naux)
     wk = np.zeros((4, max(n, naux)))
     ev = np.empty((6, nc))
@@ -632,7 +709,7 @@ def _integrate(
         if d1 <= 1e-15 and d2 <= 1e-15:
             h1 = max(1e-6, h0 * 1e-3)
         else:
-            h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
+            h1 = (0.01 / max(d1, d2)) ** (-err_exp)
         h_abs = min(100.0 * h0, h1, b - a)
         while t < b:
             min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
@@ -653,41 +730,53 @@ def _integrate(
                     t_new = b
                 h = t_new - t
                 h_abs = abs(h)
-                for s in range(1, _NS):
-                    _stage(s, h, y, K, ys)
-                    _eval(t + _RK_C[s] * h, ys, kk, ix, P, dxb, aux, False)
+                for s in range(1, ns):
+                    _stage(s, h, y, K, ys, a_ptr, a_col, a_val)
+                    _eval(t + rk_c[s] * h, ys, kk, ix, P, dxb, aux, False)
                     for i in range(n):
                         K[s, i] = dxb[i]
                 for i in range(n):
                     y_new[i] = y[i]
-                for m in range(_NS):
-                    bm = h * _RK_B[m]
+                for m in range(ns):
+                    bm = h * rk_b[m]
                     if bm != 0.0:
                         for i in range(n):
                             y_new[i] += bm * K[m, i]
                 _eval(t_new, y_new, kk, ix, P, dxb, aux, want_metrics)
                 for i in range(n):
-                    K[_NS, i] = dxb[i]
-                nfev += _NS
+                    K[ns, i] = dxb[i]
+                nfev += ns
                 for i in range(n):
                     err5[i] = 0.0
                     err3[i] = 0.0
-                for m in range(_NS + 1):  # row-wise: contiguous, vectorizable
-                    c5 = _RK_E5[m]
-                    c3 = _RK_E3[m]
+                if method == _M_RK45:
+                    # scipy's RK45: h * rms of the embedded 4th-order difference.
+                    for m in range(ns + 1):
+                        c5 = _DP5_E[m]
+                        for i in range(n):
+                            err5[i] += c5 * K[m, i]
+                    e5 = 0.0
                     for i in range(n):
-                        err5[i] += c5 * K[m, i]
-                        err3[i] += c3 * K[m, i]
-                e5 = 0.0
-                e3 = 0.0
-                for i in range(n):
-                    sc = atol + max(abs(y[i]), abs(y_new[i])) * rtol
-                    e5 += (err5[i] / sc) ** 2
-                    e3 += (err3[i] / sc) ** 2
-                if e5 == 0.0 and e3 == 0.0:
-                    err = 0.0
+                        sc = atol + max(abs(y[i]), abs(y_new[i])) * rtol
+                        e5 += (err5[i] / sc) ** 2
+                    err = h_abs * math.sqrt(e5 / n)
                 else:
-                    err = h_abs * e5 / math.sqrt((e5 + 0.01 * e3) * n)
+                    for m in range(ns + 1):  # row-wise: contiguous, vectorizable
+                        c5 = _RK_E5[m]
+                        c3 = _RK_E3[m]
+                        for i in range(n):
+                            err5[i] += c5 * K[m, i]
+                            err3[i] += c3 * K[m, i]
+                    e5 = 0.0
+                    e3 = 0.0
+                    for i in range(n):
+                        sc = atol + max(abs(y[i]), abs(y_new[i])) * rtol
+                        e5 += (err5[i] / sc) ** 2
+                        e3 += (err3[i] / sc) ** 2
+                    if e5 == 0.0 and e3 == 0.0:
+                        err = 0.0
+                    else:
+                        err = h_abs * e5 / math.sqrt((e5 + 0.01 * e3) * n)
                 if not math.isfinite(err):
                     info[0] = _DIVERGED
                     info[1] = t
@@ -697,13 +786,13 @@ def _integrate(
                     if err == 0.0:
                         factor = _MAX_FACTOR
                     else:
-                        factor = min(_MAX_FACTOR, _SAFETY * err**_ERR_EXP)
+                        factor = min(_MAX_FACTOR, _SAFETY * err**err_exp)
                     if rejected:
                         factor = min(1.0, factor)
                     h_abs *= factor
                     accepted = True
                 else:
-                    h_abs *= max(_MIN_FACTOR, _SAFETY * err**_ERR_EXP)
+                    h_abs *= max(_MIN_FACTOR, _SAFETY * err**err_exp)
                     rejected = True
                     n_rej += 1
                 if nfev > max_evals:
@@ -728,25 +817,37 @@ def _integrate(
                 if robot:
                     p1 = max(abs(aux[u0]), abs(aux[u0 + 1]), abs(aux[u0 + 2]))
             if want_metrics or (g < g_end and tgrid[g] <= t_new):
-                for s in range(_NS + 1, _NSE):
-                    _stage(s, h, y, K, ys)
-                    _eval(t + _RK_C[s] * h, ys, kk, ix, P, dxb, aux, False)
+                if method == _M_RK45:
                     for i in range(n):
-                        K[s, i] = dxb[i]
-                nfev += _NSE - _NS - 1
-                for i in range(n):
-                    dy = y_new[i] - y[i]
-                    Fd[0, i] = dy
-                    Fd[1, i] = h * K[0, i] - dy
-                    Fd[2, i] = 2.0 * dy - h * (K[_NS, i] + K[0, i])
-                for m in range(4):
+                        Fd[0, i] = y_new[i] - y[i]
+                    for m in range(3):
+                        for i in range(n):
+                            Fd[1 + m, i] = 0.0
+                        for s in range(nse):
+                            dm = h * _DP5_D[m, s]
+                            if dm != 0.0:
+                                for i in range(n):
+                                    Fd[1 + m, i] += dm * K[s, i]
+                else:
+                    for s in range(ns + 1, nse):
+                        _stage(s, h, y, K, ys, a_ptr, a_col, a_val)
+                        _eval(t + _RK_C[s] * h, ys, kk, ix, P, dxb, aux, False)
+                        for i in range(n):
+                            K[s, i] = dxb[i]
+                    nfev += nse - ns - 1
                     for i in range(n):
-                        Fd[3 + m, i] = 0.0
-                    for s in range(_NSE):
-                        dm = h * _RK_D[m, s]
-                        if dm != 0.0:
-                            for i in range(n):
-                                Fd[3 + m, i] += dm * K[s, i]
+                        dy = y_new[i] - y[i]
+                        Fd[0, i] = dy
+                        Fd[1, i] = h * K[0, i] - dy
+                        Fd[2, i] = 2.0 * dy - h * (K[ns, i] + K[0, i])
+                    for m in range(4):
+                        for i in range(n):
+                            Fd[3 + m, i] = 0.0
+                        for s in range(nse):
+                            dm = h * _RK_D[m, s]
+                            if dm != 0.0:
+                                for i in range(n):
+                                    Fd[3 + m, i] += dm * K[s, i]
                 while g < g_end and tgrid[g] <= t_new:
                     th = (tgrid[g] - t) / h
                     for i in range(n):
@@ -761,7 +862,7 @@ def _integrate(
             t = t_new
             for i in range(n):
                 y[i] = y_new[i]
-                K[0, i] = K[_NS, i]
+                K[0, i] = K[ns, i]
     info[0] = _OK
     info[1] = edges[nseg]
     info[2] = nfev
@@ -772,7 +873,7 @@ def _integrate(
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _integrate_batch(X0, edges, IX, PP, rtol, atol, bound, max_evals, MET, INFO):
+def _integrate_batch(X0, edges, IX, PP, rtol, atol, bound, max_evals, MET, INFO, method):
     """:func:`_integrate` with metrics for many runs in one call: run r starts from X0[r] with
     the arrays IX[r], PP[r] and leaves its metrics in MET[r], its info in INFO[r]."""
     tgrid = np.zeros(0)
@@ -781,7 +882,7 @@ def _integrate_batch(X0, edges, IX, PP, rtol, atol, bound, max_evals, MET, INFO)
     for r in range(X0.shape[0]):
         _integrate(
             X0[r], edges, IX[r], PP[r], tgrid, goff, rtol, atol, bound, max_evals, True, X,
-            MET[r], INFO[r],
+            MET[r], INFO[r], method,
         )  # fmt: skip
 
 
@@ -1194,7 +1295,7 @@ class Loop:
 
     def _call(
         self, rtol: float, atol: float, state_bound: float, max_evaluations: int,
-        want_metrics: bool, tgrid: Array, goff: Array, X: Array,
+        want_metrics: bool, tgrid: Array, goff: Array, X: Array, method: str,
     ) -> tuple[Array, Array, Array]:  # fmt: skip
         met = np.zeros(3 * self.n_channels + 1)
         info = np.zeros(5)
@@ -1202,6 +1303,7 @@ class Loop:
         _integrate(
             x, self.edges, self._I, self._P, tgrid, goff, float(rtol), float(atol),
             float(state_bound), int(max_evaluations), bool(want_metrics), X, met, info,
+            method_code(method),
         )  # fmt: skip
         status, t = int(info[0]), float(info[1])
         if status == _DIVERGED:
@@ -1230,10 +1332,13 @@ class Loop:
         rtol: float = 1e-9,
         atol: float = 1e-10,
         *,
+        method: str = "DOP853",
         state_bound: float = 1e6,
         max_evaluations: int = 2_000_000,
     ) -> dict[str, float]:
         """The tracking indices of :func:`omr_freq.metrics.tracking_indices`, without a grid.
+
+        ``method`` is one of :data:`METHODS` (see :meth:`solve`).
 
         Returns
         -------
@@ -1246,7 +1351,7 @@ class Loop:
         empty = np.zeros(0)
         _, met, _ = self._call(
             rtol, atol, state_bound, max_evaluations, True, empty, np.zeros(self.edges.size,
-            dtype=np.int64), np.zeros((0, self.x0.size)),
+            dtype=np.int64), np.zeros((0, self.x0.size)), method,
         )  # fmt: skip
         return _metrics_dict(met, self.channels, self.duration)
 
@@ -1256,11 +1361,18 @@ class Loop:
         atol: float = 1e-10,
         *,
         dt_output: float = 1e-3,
+        method: str = "DOP853",
         state_bound: float = 1e6,
         max_evaluations: int = 2_000_000,
         label: str = "",
     ) -> EngineResult:
         """Integrate, sampling the state on the grid of :mod:`omr_freq.simulate`.
+
+        ``method``: ``"DOP853"`` (the default, as :mod:`omr_freq.simulate`) or ``"RK45"``
+        (Dormand-Prince 5(4), solve_ivp's RK45). The robot's own velocity poles (about -25 and
+        -30 1/s) make the loop mildly stiff and keep either method's steps short; RK45 takes
+        them with 6 evaluations instead of 12 (16 with dense output), and on the perturbed
+        runs of a campaign it is the faster of the two at a given accuracy (``make bench``).
 
         Returns
         -------
@@ -1280,7 +1392,9 @@ class Loop:
         tgrid = np.empty(goff[-1])
         _grid(self.edges, dt, tgrid, goff)
         X = np.empty((tgrid.size, self.x0.size))
-        _, _, info = self._call(rtol, atol, state_bound, max_evaluations, False, tgrid, goff, X)
+        _, _, info = self._call(
+            rtol, atol, state_bound, max_evaluations, False, tgrid, goff, X, method
+        )
         nc = self.n_channels
         for a in (tgrid, X):
             a.setflags(write=False)
@@ -1395,6 +1509,12 @@ def _check_tolerances(rtol: object, atol: object, state_bound: object, max_eval:
     check_positive("state_bound", state_bound)
     if isinstance(max_eval, bool) or not isinstance(max_eval, int | np.integer) or max_eval <= 0:
         raise ParameterError(f"`max_evaluations` must be a positive integer, got {max_eval!r}")
+
+
+def method_code(method: object) -> int:
+    """The kernel's code for an integration method of :data:`METHODS` (checked)."""
+    check_choice("method", method, METHODS)
+    return _M_RK45 if method == "RK45" else _M_DOP853
 
 
 def metric_names(channels: tuple[Channel, ...]) -> tuple[str, ...]:
@@ -1598,6 +1718,7 @@ def simulate(
     rtol: float = 1e-9,
     atol: float = 1e-10,
     dt_output: float = 1e-3,
+    method: str = "DOP853",
     state_bound: float = 1e6,
     max_evaluations: int = 2_000_000,
     label: str = "",
@@ -1605,8 +1726,9 @@ def simulate(
     """:func:`omr_freq.simulate.simulate`, compiled: same arguments, a result with the same
     fields (:class:`EngineResult`; ``.to_simulation_result()`` for the full object).
 
-    ``method`` is not an argument (the engine is DOP853); ``actuation`` chooses how a robot that
-    differs from the observer's model receives the control (see :data:`ACTUATIONS`).
+    ``method`` is one of :data:`METHODS` (solve_ivp's names; not LSODA or the implicit ones);
+    ``actuation`` chooses how a robot that differs from the observer's model receives the
+    control (see :data:`ACTUATIONS`).
 
     Raises
     ------
@@ -1620,7 +1742,7 @@ def simulate(
         disturbance=disturbance, robot=robot, u_limit=u_limit, actuation=actuation,
     )  # fmt: skip
     return loop.solve(
-        rtol, atol, dt_output=dt_output, state_bound=state_bound,
+        rtol, atol, dt_output=dt_output, method=method, state_bound=state_bound,
         max_evaluations=max_evaluations, label=label,
     )  # fmt: skip
 
@@ -1640,6 +1762,7 @@ def simulate_channel(
     rtol: float = 1e-9,
     atol: float = 1e-10,
     dt_output: float = 1e-3,
+    method: str = "DOP853",
     state_bound: float = 1e6,
     max_evaluations: int = 2_000_000,
     label: str = "",
@@ -1650,7 +1773,7 @@ def simulate_channel(
         channel=channel, x0=x0, x_dot0=x_dot0, robot=robot,
     )  # fmt: skip
     return loop.solve(
-        rtol, atol, dt_output=dt_output, state_bound=state_bound,
+        rtol, atol, dt_output=dt_output, method=method, state_bound=state_bound,
         max_evaluations=max_evaluations, label=label,
     )  # fmt: skip
 
@@ -1713,15 +1836,15 @@ def run(
     u_limit: float | None = None,
     robot: RobotParams | PlantModel | None = None,
     actuation: Literal["force", "voltage"] = "force",
+    method: str = "DOP853",
 ) -> EngineResult:
     """:func:`omr_freq.scenarios.run`, compiled: same arguments and fields, plus ``robot`` (the
-    simulated plant) and ``actuation``."""
+    simulated plant), ``actuation`` and ``method`` (:data:`METHODS`)."""
     loop = prepare_scenario(
         sc, observer, controller, seed=seed, robot=robot, u_limit=u_limit, actuation=actuation
     )
-    return loop.solve(
-        rtol, atol, dt_output=sc.dt_output if dt_output is None else dt_output, label=sc.name
-    )
+    dt = sc.dt_output if dt_output is None else dt_output
+    return loop.solve(rtol, atol, dt_output=dt, method=method, label=sc.name)
 
 
 def warmup() -> None:
@@ -1733,5 +1856,5 @@ def warmup() -> None:
     loop.metrics(1e-6, 1e-8)
     _integrate_batch(
         loop.x0[None, :].copy(), loop.edges, loop._I[None, :].copy(), loop._P[None, :].copy(),
-        1e-6, 1e-8, 1e6, 2_000_000, np.zeros((1, 10)), np.zeros((1, 5)),
+        1e-6, 1e-8, 1e6, 2_000_000, np.zeros((1, 10)), np.zeros((1, 5)), _M_RK45,
     )  # fmt: skip

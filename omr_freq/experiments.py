@@ -34,6 +34,7 @@ __all__ = [
     "ESTIMATION_SCENARIOS",
     "RealRobotResults",
     "TimeDomainResults",
+    "campaign_accuracy",
     "real_robot",
     "robustness",
     "time_domain",
@@ -151,4 +152,16 @@ def robustness(
         if progress is not None:
             progress(f"  {name}: {runs} draws")
         out[name] = montecarlo.run(campaign_for(name), runs, seed=seed)
+    return out
+
+
+def campaign_accuracy(results: dict[str, CampaignResult], runs: int = 20) -> dict[str, float]:
+    """Largest max |q| error (m) over the first ``runs`` draws of every pair, per campaign.
+
+    See :meth:`omr_freq.montecarlo.CampaignResult.accuracy`; failed runs are left out.
+    """
+    out = {}
+    for name, r in results.items():
+        errs = r.accuracy(min(runs, r.runs), progress=False)
+        out[name] = float(np.nanmax(np.concatenate(list(errs.values()))))
     return out

@@ -44,6 +44,7 @@ _CITATION = (
     'Ren, Ding, Ma, "A structure-improved extended state observer based control with '
     'application to an omnidirectional mobile robot", ISA Transactions 2020'
 )
+_ACCURACY_RUNS = 20  # draws per pair of each campaign re-run against a tight reference
 _PKGS = ("omr_freq", "control", "numpy", "scipy", "sympy", "matplotlib", "typst")
 
 
@@ -477,7 +478,19 @@ $omega_o$ until they are at least as fast: its advantage at equal $omega_o$ is b
 """
 
 
-def _robustness_section(fig_paths: dict[str, str], results: dict[str, CampaignResult]) -> str:
+def _robustness_section(
+    fig_paths: dict[str, str],
+    results: dict[str, CampaignResult],
+    accuracy: dict[str, float] | None = None,
+) -> str:
+    first = next(iter(results.values())).campaign
+    settings = f"{first.method} at rtol {first.rtol:g}, atol {first.atol:g}"
+    if accuracy:
+        checked = "; ".join(f"{name} {err:.1e} m" for name, err in accuracy.items())
+        settings += (
+            f"; the largest position error of the draws re-run against a DOP853 reference at "
+            f"rtol 1e-10 (the first {_ACCURACY_RUNS} draws of every pair): {checked}"
+        )
     parts = []
     for name, r in results.items():
         s = summary_dict(r)
@@ -511,8 +524,9 @@ Share of draws (same plant, same start) on which one pair beats another:
 Each draw perturbs the plant's mass, inertia and damping ($m$, $I_v$, $p_1$, uniformly within
 20 %) and its start (5 cm, 0.05 rad), while the observer and the controller keep the nominal model;
 every observer $times$ controller pair runs on the same draws (seeded, identical whatever the
-executor). The compiled engine (`omr_freq.engine`) integrates the loop; `omr-freq montecarlo`
-runs the same campaigns.
+executor). The compiled engine (`omr_freq.engine`) integrates the loop with {_s(settings)}.
+`omr-freq montecarlo` runs the same campaigns; `make bench` checks the error of every run of its
+1000-run campaign.
 {"".join(parts)}
 """
 
@@ -526,10 +540,12 @@ def typst_source(
     rr: RealRobotResults | None = None,
     mc: dict[str, CampaignResult] | None = None,
     td_captions: Captions = (),
+    mc_accuracy: dict[str, float] | None = None,
 ) -> str:
     """The typst document for already computed results and figure files (relative paths).
 
-    Without ``td`` (``rr``) the time-domain chapter (the sampling and noise chapter) is left out.
+    Without ``td`` (``rr``) the time-domain chapter (the sampling and noise chapter) is left out;
+    ``mc_accuracy`` (max |q| error of sampled campaign runs, m, per campaign) is optional.
     """
     v = _versions()
     counts = {k: sum(c.verdict == k for c in claims) for k in ("holds", "partly", "fails")}
@@ -539,7 +555,7 @@ def typst_source(
     seso = derive("seso")
     time_domain = _time_domain_section(fig_paths, td, td_captions) if td is not None else ""
     real_robot = _real_robot_section(fig_paths, rr) if rr is not None else ""
-    robustness = _robustness_section(fig_paths, mc) if mc is not None else ""
+    robustness = _robustness_section(fig_paths, mc, mc_accuracy) if mc is not None else ""
     return f"""
 #set document(title: "omr_freq report")
 #set page(paper: "a4", margin: (x: 2cm, y: 2cm), numbering: "1")
@@ -669,6 +685,7 @@ def build_report(
     rr = experiments.real_robot()
     say("robustness campaigns (compiled engine)")
     mc = experiments.robustness(progress=say)
+    mc_acc = experiments.campaign_accuracy(mc, _ACCURACY_RUNS)
     say("drawing figures")
     td_figs, td_captions = _time_domain_figures(td)
     rr_figs = _real_robot_figures(rr)
@@ -693,7 +710,8 @@ def build_report(
             paths[key] = f"{key}.svg"
         src = tmpdir / "report.typ"
         src.write_text(
-            typst_source(paths, claims, cmp, params, td, rr, mc, td_captions), encoding="utf-8"
+            typst_source(paths, claims, cmp, params, td, rr, mc, td_captions, mc_acc),
+            encoding="utf-8",
         )
         say("compiling the PDF with typst")
         with atomic_path(out) as tmp_pdf:

@@ -69,6 +69,11 @@ def summary_dict(result: CampaignResult) -> dict[str, object]:
         "parameters": {k: _bound(v) for k, v in result.campaign.parameters.items()},
         "pairs": pairs,
         "failed_runs": len(result.failures),
+        "integrator": {
+            "method": result.campaign.method,
+            "rtol": result.campaign.rtol,
+            "atol": result.campaign.atol,
+        },
     }
 
 

@@ -32,7 +32,6 @@ from typing import TYPE_CHECKING, Literal, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import solve_ivp
 
 from .controllers import Controller, control_force, make_controller
 from .errors import ParameterError, SimulationError, check_choice, check_positive
@@ -631,6 +630,10 @@ def _run(
     x = np.concatenate([q0, q_dot0, z0])
     bps = sorted({b for b in (*reference.breakpoints, *plant.breakpoints) if 0.0 < b < duration})
     edges = [0.0, *bps, duration]
+    # Imported here: scipy.integrate costs 0.1 s of import, which the compiled engine's users
+    # (who import this module for its types and references) need not pay.
+    from scipy.integrate import solve_ivp
+
     ts, xs, tps = [], [], []
     for a, b in itertools.pairwise(edges):
         tp = 0.5 * (a + b)

@@ -143,9 +143,25 @@ def test_montecarlo_json_and_out(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["pairs"] == data["pairs"]
 
 
+def test_montecarlo_accuracy(capsys):
+    """--accuracy N re-runs N draws per pair against the tight reference: the integrator and the
+    largest error per pair land in the JSON (below the 1e-6 m the campaigns promise)."""
+    argv = ["montecarlo", "square", "--runs", "3", "--jobs", "1", "--accuracy", "2", "--json"]
+    assert main(argv) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["integrator"] == {"method": "RK45", "rtol": 3e-6, "atol": 1e-7}, data["integrator"]
+    acc = data["accuracy"]
+    assert acc["draws_per_pair"] == 2 and len(acc["max_q_error_m"]) == 6, acc
+    assert all(0.0 < v < 1e-6 for v in acc["max_q_error_m"].values()), acc["max_q_error_m"]
+    assert main(argv[:-1]) == 0
+    assert "largest position error over the first 2 draws" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize(
     ("argv", "match"),
     [
+        (["montecarlo", "circle", "--runs", "2", "--accuracy", "3"], "`--accuracy` must be"),
+        (["montecarlo", "circle", "--runs", "2", "--accuracy", "-1"], "`--accuracy` must be"),
         (["montecarlo", "circle", "--runs", "0"], "`--runs` must be a positive integer"),
         (["montecarlo", "circle"], "--runs"),
         (["montecarlo", "nope", "--runs", "2"], "`scenario` must be one of"),

@@ -256,19 +256,91 @@ def test_convergence_with_tolerance() -> None:
     assert errs[-1] < 1e-8, f"error at rtol = 1e-9 is {errs[-1]:.3g} m"
 
 
+# --- RK45 ---------------------------------------------------------------------------------------
+
+
+def test_rk45_tableau_is_scipys() -> None:
+    """The Dormand-Prince 5(4) constants typed in engine.py are solve_ivp's RK45, bit for bit."""
+    from scipy.integrate._ivp.rk import RK45
+
+    for ours, theirs, what in (
+        (engine._DP5_A, RK45.A, "A"), (engine._DP5_B, RK45.B, "B"), (engine._DP5_C, RK45.C, "C"),
+        (engine._DP5_E, RK45.E, "E"), (engine._DP5_P, RK45.P, "P"),
+    ):  # fmt: skip
+        assert np.array_equal(ours, theirs), f"{what} differs from scipy's RK45"
+
+
+def test_rk45_dense_output_in_the_nested_form() -> None:
+    """The quartic y + h (K^T P) [th, th^2, th^3, th^4] written as _dense1's nested form (rows
+    F0 = h K^T b, F1..F3 from _DP5_D, F4..F6 = 0) gives the same values to rounding."""
+    rng = np.random.default_rng(3)
+    K, y, h = rng.standard_normal((7, 5)), rng.standard_normal(5), 0.37
+    Fd = np.zeros((7, 5))
+    Fd[0] = h * engine._DP5_B @ K[:6]
+    Fd[1:4] = h * engine._DP5_D @ K
+    Q = K.T @ engine._DP5_P
+    for th in (0.0, 0.2, 0.5, 0.9, 1.0):
+        want = y + h * Q @ th ** np.arange(1, 5)
+        got = np.array([engine._dense1(Fd, y, th, i) for i in range(5)])
+        assert np.abs(got - want).max() < 1e-14, f"theta {th}: {got} vs {want}"
+
+
+@pytest.mark.parametrize("name", OBSERVERS)
+def test_rk45_matches_solve_ivp_rk45(name: str) -> None:
+    """method="RK45" takes solve_ivp's RK45 steps: the same evaluations, rounding apart."""
+    obs = Observer(name, params=P)
+    kw = dict(duration=5.0, q0=(0.8, 0.0, 0.0), dt_output=0.01, rtol=1e-7, atol=1e-9)
+    ours = engine.simulate(obs, NPD(), CircleReference(), method="RK45", **kw)
+    ref = simulate(obs, NPD(), CircleReference(), method="RK45", **kw)
+    assert ours.n_evaluations == ref.n_evaluations, (
+        f"{name}: {ours.n_evaluations} evaluations vs solve_ivp's {ref.n_evaluations}"
+    )
+    _assert_same(ours, ref, 1e-10, f"{name} RK45")
+
+
+def test_rk45_converges_and_is_accurate_on_the_perturbed_square() -> None:
+    """RK45's error falls with rtol at about its order's rate (tol^(4/5) or better); at the
+    campaign default (rtol 3e-6, atol 1e-7) a perturbed square run, two corners, stays below 1e-6 m
+    (measured 1.3e-7 m), where DOP853 at rtol 5e-7 errs by 3.6e-6 m."""
+    sc = scenario("square")
+    loop = engine.prepare_scenario(sc, "seso", "npd", actuation="voltage")
+    loop = loop.with_plant(replace(loop.nominal, m=1.15 * P.m, Iv=0.85 * P.Iv, p1=1.1 * P.p1))
+    loop = loop.with_initial([0.04, -0.03, 0.02], [0.0, 0.0, 0.0])
+    ref = loop.solve(1e-11, 1e-13, dt_output=0.01)
+    tols = np.array([1e-4, 1e-5, 1e-6, 1e-7])
+    errs = np.array(
+        [np.abs(loop.solve(t, 1e-9, dt_output=0.01, method="RK45").q - ref.q).max() for t in tols]
+    )
+    assert np.all(np.diff(errs) < 0), f"errors do not shrink with rtol: {errs}"
+    slope = np.polyfit(np.log10(tols), np.log10(errs), 1)[0]
+    assert 0.7 < slope < 1.3, f"fitted error ~ rtol^{slope:.2f}"
+    err = np.abs(loop.solve(3e-6, 1e-7, dt_output=0.01, method="RK45").q - ref.q).max()
+    assert err < 1e-6, f"RK45 at the campaign default: {err:.2e} m"
+    dop = np.abs(loop.solve(5e-7, 1e-9, dt_output=0.01).q - ref.q).max()
+    assert dop > 1e-6 > err, f"DOP853 at 5e-7: {dop:.2e} m, RK45 at 3e-6: {err:.2e} m"
+
+
 # --- metrics without a grid --------------------------------------------------------------------
 
 
 @pytest.mark.parametrize(
-    ("case", "name"), [("circle", "seso"), ("square", "teso"), ("sinusoid", "reso")]
+    ("case", "name", "method"),
+    [
+        ("circle", "seso", "DOP853"),
+        ("square", "teso", "DOP853"),
+        ("sinusoid", "reso", "DOP853"),
+        ("circle", "seso", "RK45"),
+        ("square", "reso", "RK45"),
+    ],
 )
-def test_grid_free_metrics_match_tracking_indices(case: str, name: str) -> None:
+def test_grid_free_metrics_match_tracking_indices(case: str, name: str, method: str) -> None:
     """Loop.metrics equals metrics.tracking_indices of a 1 ms grid to the grid's resolution
-    (trapezoid and sampled maxima: measured 2e-8 m s, 1.3e-8 m, 6e-7 V on the circle)."""
+    (trapezoid and sampled maxima: measured 2e-8 m s, 1.3e-8 m, 6e-7 V on the circle), with
+    either method's dense output."""
     sc = replace(scenario(case), duration=min(scenario(case).duration, 20.0))
     loop = engine.prepare_scenario(sc, name, "npd")
     fine = tracking_indices(loop.solve(1e-10, 1e-12, dt_output=1e-3))
-    ours = loop.metrics(1e-10, 1e-12)
+    ours = loop.metrics(1e-10, 1e-12, method=method)
     assert set(ours) == set(fine) - set() and tuple(ours) == engine.metric_names(sc.channels), (
         f"keys {sorted(ours)} vs {sorted(fine)}"
     )
@@ -325,8 +397,10 @@ def test_constant_tau_map_equals_general_actuation(name: str) -> None:
     assert engine._constant_product(bp, bp) is None, "B(theta)^2 depends on theta"
 
 
-def test_batch_kernel_equals_single_runs() -> None:
+@pytest.mark.parametrize("method", engine.METHODS)
+def test_batch_kernel_equals_single_runs(method: str) -> None:
     """_integrate_batch gives, run by run, the bits of _integrate with metrics."""
+    code = engine.method_code(method)
     sc = replace(scenario("circle"), duration=2.0)
     loop = engine.prepare_scenario(sc, "reso", "npd", actuation="voltage")
     loops = [
@@ -339,16 +413,17 @@ def test_batch_kernel_equals_single_runs() -> None:
     IX = np.stack([lp._I for lp in loops])
     PP = np.stack([lp._P for lp in loops])
     MET, INFO = np.zeros((3, 10)), np.zeros((3, 5))
-    engine._integrate_batch(X0, loop.edges, IX, PP, 5e-7, 1e-9, 1e6, 2_000_000, MET, INFO)
+    engine._integrate_batch(X0, loop.edges, IX, PP, 5e-7, 1e-9, 1e6, 2_000_000, MET, INFO, code)
     for r, lp in enumerate(loops):
         met, info = np.zeros(10), np.zeros(5)
         engine._integrate(
             lp.x0.copy(), lp.edges, lp._I, lp._P, np.zeros(0), np.zeros(lp.edges.size, np.int64),
-            5e-7, 1e-9, 1e6, 2_000_000, True, np.zeros((0, 12)), met, info,
+            5e-7, 1e-9, 1e6, 2_000_000, True, np.zeros((0, 12)), met, info, code,
         )  # fmt: skip
         assert np.array_equal(MET[r], met) and np.array_equal(INFO[r], info), f"run {r}"
         table = engine._metrics_table(MET[r : r + 1], lp.channels, lp.duration)[0]
-        assert np.array_equal(table, list(lp.metrics(5e-7, 1e-9).values())), f"table {r}"
+        metrics = lp.metrics(5e-7, 1e-9, method=method)
+        assert np.array_equal(table, list(metrics.values())), f"table {r}"
 
 
 # --- results -----------------------------------------------------------------------------------
@@ -449,6 +524,14 @@ BAD = [
         "AdditiveDisturbance",
     ),
     (lambda: engine.run(scenario("sinusoid"), u_limit=24.0), "`u_limit` applies to robot"),
+    (
+        lambda: engine.run(replace(scenario("circle"), duration=1.0), method="LSODA"),
+        "`method` must be one of 'DOP853', 'RK45'",
+    ),
+    (
+        lambda: engine.run(scenario("circle")).loop.metrics(method="rk45"),
+        "`method` must be one of",
+    ),
     (lambda: engine.PlantModel(19.1, 0.65, 0.25, 29.6, -1.0, 24.0), "`p1` must be a positive"),
 ]
 

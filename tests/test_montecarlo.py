@@ -3,11 +3,14 @@ index, metrics equal to a single engine run of the same draw, a dask executor, b
 
 from __future__ import annotations
 
+import itertools
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from omr_freq import engine
 from omr_freq import montecarlo as mc
@@ -66,6 +69,24 @@ def test_processes_agree(campaign: mc.Campaign, serial: mc.CampaignResult) -> No
     _assert_equal(serial, mc.run(campaign, runs=10, seed=7), "default executor")
 
 
+@given(
+    runs=st.integers(1, 20_000),
+    workers=st.integers(1, 64),
+    chunk_size=st.one_of(st.none(), st.integers(1, 500)),
+)
+def test_chunks_cover_every_run_once(runs: int, workers: int, chunk_size: int | None) -> None:
+    """Task bounds tile [0, runs) in order, none empty; the guided default shrinks, at least as
+    many tasks as workers when there are enough runs."""
+    bounds = mc._chunks(runs, workers, chunk_size)
+    assert bounds[0][0] == 0 and bounds[-1][1] == runs, f"{bounds[:3]}...{bounds[-3:]}"
+    assert all(b > a for a, b in bounds), "an empty task"
+    assert all(x[1] == y[0] for x, y in itertools.pairwise(bounds)), "gap or overlap"
+    if chunk_size is None:
+        sizes = [b - a for a, b in bounds]
+        assert all(x >= y for x, y in itertools.pairwise(sizes)), f"not shrinking: {sizes}"
+        assert len(bounds) >= min(runs, workers), f"{len(bounds)} tasks for {workers} workers"
+
+
 def test_prefix_and_seed(campaign: mc.Campaign, serial: mc.CampaignResult) -> None:
     """Run i does not depend on how many runs there are; another seed draws differently."""
     r = mc.run(campaign, runs=4, seed=7, executor="serial")
@@ -97,7 +118,7 @@ def test_metrics_equal_a_single_engine_run(
     )
     sc = replace(SHORT_CIRCLE, q0=tuple(serial.q0[i]), q_dot0=tuple(serial.q_dot0[i]))
     loop = engine.prepare_scenario(sc, "seso", "npd", robot=plant, actuation="voltage")
-    ours = loop.metrics(campaign.rtol, campaign.atol)
+    ours = loop.metrics(campaign.rtol, campaign.atol, method=campaign.method)
     for k, v in ours.items():
         assert v == serial.metrics[("seso", "npd")][k][i], f"{k}: campaign vs engine"
     grid = tracking_indices(loop.solve(1e-10, 1e-12, dt_output=1e-3))
@@ -125,12 +146,46 @@ def test_noise_seeds_redraw_the_disturbance() -> None:
     noisy = mc.run(mc.Campaign(sc, controllers=("lpd",)), runs=3, seed=0, executor="serial")
     iae = noisy.metric("iae_x", "seso", "lpd")
     assert len(set(noisy.noise_seeds.tolist())) == 3 and len(set(iae.tolist())) == 3, "noise"
-    quiet = mc.run(
-        mc.Campaign(sc, controllers=("lpd",), noise=False), runs=3, seed=0, executor="serial"
-    )
+    c = mc.Campaign(sc, controllers=("lpd",), noise=False)
+    quiet = mc.run(c, runs=3, seed=0, executor="serial")
     assert len(set(quiet.metric("iae_x", "seso", "lpd").tolist())) == 1, "same run thrice"
-    one = engine.run(sc, "seso", "lpd").loop.metrics(5e-7, 1e-9)["iae_x"]
+    one = engine.run(sc, "seso", "lpd").loop.metrics(c.rtol, c.atol, method=c.method)["iae_x"]
     assert quiet.metric("iae_x", "seso", "lpd")[0] == one, "noise=False keeps the seed-0 signal"
+
+
+def test_loop_rebuilds_each_draw(serial: mc.CampaignResult) -> None:
+    """CampaignResult.loop(i, ...) is run i's loop: its metrics are the campaign's, bit for bit
+    (parameters, start and, for Fig. 9, the redrawn disturbance)."""
+    c = serial.campaign
+    for i, pair in ((0, ("teso", "lpd")), (7, ("seso", "npd"))):
+        m = serial.loop(i, *pair).metrics(c.rtol, c.atol, method=c.method)
+        for k, v in m.items():
+            assert v == serial.metrics[pair][k][i], f"run {i} {pair} {k}: {v} vs campaign"
+    sc = replace(scenario("stochastic"), duration=1.0)
+    cn = mc.Campaign(sc, controllers=("lpd",))
+    noisy = mc.run(cn, runs=3, seed=4, executor="serial")
+    for i in range(3):
+        m = noisy.loop(i, "seso", "lpd").metrics(cn.rtol, cn.atol, method=cn.method)
+        assert m["iae_x"] == noisy.metric("iae_x", "seso", "lpd")[i], f"noise draw {i}"
+
+
+def test_accuracy_of_the_default_tolerances(serial: mc.CampaignResult) -> None:
+    """The default RK45 at rtol 3e-6, atol 1e-7 stays within the 1e-6 m the campaigns promise,
+    on every pair (measured < 2e-7 m on perturbed circle and square runs); DOP853 at a tighter
+    rtol is the reference and agrees with RK45's campaign metrics to the same accuracy."""
+    acc = serial.accuracy(4, progress=False)
+    assert set(acc) == set(serial.campaign.pairs), f"pairs {sorted(acc)}"
+    for pair, err in acc.items():
+        assert err.shape == (4,) and np.all(np.isfinite(err)), f"{pair}: {err}"
+        assert err.max() < 1e-6, f"{pair}: max |q| error {err.max():.2e} m at the defaults"
+        assert err.max() > 0.0, f"{pair}: zero error means the reference did not run"
+    tight = mc.run(
+        replace(serial.campaign, method="DOP853", rtol=1e-9), runs=4, seed=7, executor="serial"
+    )
+    for pair in serial.campaign.pairs:
+        a = serial.metric("iae_xy", *pair)[:4]
+        b = tight.metric("iae_xy", *pair)
+        assert np.allclose(a, b, rtol=1e-4, atol=1e-9), f"{pair}: RK45 {a} vs DOP853 {b}"
 
 
 def test_tables(serial: mc.CampaignResult) -> None:
@@ -172,6 +227,7 @@ BAD_CAMPAIGN = [
     ({"observers": ("xeso",)}, "`observers` must be one of"),
     ({"controllers": ()}, "`controllers` must be a non-empty tuple"),
     ({"rtol": 0.0}, "`rtol` must be a positive"),
+    ({"method": "LSODA"}, "`method` must be one of 'DOP853', 'RK45'"),
     ({"actuation": "magic"}, "`actuation` must be one of"),
     ({"scenario": "circle"}, "`scenario` must be a Scenario"),
 ]
@@ -202,3 +258,18 @@ def test_run_bad_input(kwargs: dict, match: str) -> None:
     args = {"runs": 2, "executor": "serial", **kwargs}
     with pytest.raises(ParameterError, match=match):
         mc.run(mc.Campaign(SHORT_CIRCLE), **args)
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda r: r.loop(10, "seso", "npd"), r"`i` must be a run index in \[0, 10\)"),
+        (lambda r: r.loop(0, "reso", "npd"), "`pair` must be one of"),
+        (lambda r: r.accuracy(0), r"`runs` must be in \[1, 10\]"),
+        (lambda r: r.accuracy(11), r"`runs` must be in \[1, 10\]"),
+    ],
+)
+def test_result_bad_input(serial: mc.CampaignResult, call: object, match: str) -> None:
+    """loop and accuracy refuse run indices and pairs the campaign does not have."""
+    with pytest.raises(ParameterError, match=match):
+        call(serial)  # type: ignore[operator]
