@@ -19,8 +19,8 @@ test: $(STAMP)
 	$(BIN)/python -m pytest --nbmake tests notebooks
 
 lint: $(STAMP)
-	$(BIN)/ruff check omr_freq tests notebooks
-	$(BIN)/ruff format --check omr_freq tests
+	$(BIN)/ruff check omr_freq tests notebooks benchmarks
+	$(BIN)/ruff format --check omr_freq tests benchmarks
 
 report: $(STAMP)
 	$(BIN)/omr-freq report --out reports/omr_freq_report.pdf

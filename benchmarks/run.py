@@ -11,7 +11,9 @@ Cases (medians over repeats, every baseline run in this same process):
 * montecarlo: 1000 runs of the 30 s circle with randomized parameters and initial conditions,
   both cores, and the accuracy of every one of those runs (each draw re-run on the grid at the
   campaign's settings and against DOP853 at rtol 1e-10);
-* scaling: wall time for 10, 100, 1000 runs.
+* scaling: wall time for 10, 100, 1000 runs;
+* report: the whole ``omr-freq report`` (every figure and table, the 1000-run and 300-run
+  campaigns, typst) in a fresh process, written to a temporary file.
 
 Writes ``reports/benchmarks.json`` (atomically) and prints a table.
 """
@@ -52,7 +54,9 @@ TARGETS = {
     "accuracy_m": 1e-6,
     "cold_start_s": 1.5,
     "montecarlo_runs_per_s": 2000.0,
+    "report_s": 60.0,
 }
+LOWER_IS_BETTER = ("accuracy_m", "cold_start_s", "report_s")
 P = RobotParams()
 
 
@@ -255,6 +259,17 @@ def montecarlo(baseline_s: float, ivp_s: float) -> dict:
     }
 
 
+def report() -> dict:
+    with tempfile.TemporaryDirectory(prefix="omr_freq_bench_") as tmp:
+        t0 = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "omr_freq", "report", "--out", str(Path(tmp) / "r.pdf")],
+            check=True, cwd=ROOT, capture_output=True,
+        )  # fmt: skip
+        wall = time.perf_counter() - t0
+    return {"case": "omr-freq report, fresh process (numba cache warm)", "wall_s": wall}
+
+
 def main() -> int:
     t_start = time.perf_counter()
     s = single()
@@ -263,15 +278,17 @@ def main() -> int:
     ivp = rows[("solve_ivp (omr_freq.simulate)", "DOP853 rtol 1e-7 atol 1e-9")]["median_s"]
     c = cold()
     m = montecarlo(base, ivp)
+    rep = report()
     eng = rows[("engine: state on the grid", _note(ENGINE_TOL))]
     verdict = {
         "single_ratio_vs_interconnect": eng["speedup_vs_interconnect_default"],
         "accuracy_m": max(eng["max_q_error_m"], m["max_q_error_m"]),
         "cold_start_s": c["median_wall_s"],
         "montecarlo_runs_per_s": m["runs_per_s"],
+        "report_s": rep["wall_s"],
     }
     met = {
-        k: (v <= TARGETS[k]) if k in ("accuracy_m", "cold_start_s") else (v >= TARGETS[k])
+        k: (v <= TARGETS[k]) if k in LOWER_IS_BETTER else (v >= TARGETS[k])
         for k, v in verdict.items()
     }
     out = {
@@ -282,6 +299,7 @@ def main() -> int:
         "single": s,
         "cold": c,
         "montecarlo": m,
+        "report": rep,
         "targets": TARGETS,
         "measured": verdict,
         "met": met,
@@ -311,6 +329,7 @@ def main() -> int:
           f"{m['rtol']:g}: max |dq| over all {m['accuracy_checked_runs']} runs "
           f"{m['max_q_error_m']:.1e} m (median {m['median_q_error_m']:.1e} m)")  # fmt: skip
     print("scaling: " + ", ".join(f"{r['runs']} runs {r['median_s']:.3f} s" for r in m["scaling"]))
+    print(f"report: {rep['wall_s']:.1f} s for the whole omr-freq report (one run)")
     for k, v in verdict.items():
         print(f"target {k}: {v:.4g} (target {TARGETS[k]:g}) -> {'met' if met[k] else 'NOT met'}")
     print(f"wrote {reports / 'benchmarks.json'} in {out['bench_seconds']:.0f} s")

@@ -817,6 +817,9 @@ def _integrate(
                 if robot:
                     p1 = max(abs(aux[u0]), abs(aux[u0 + 1]), abs(aux[u0 + 2]))
             if want_metrics or (g < g_end and tgrid[g] <= t_new):
+                # The two dense-output blocks stay written out: with the tableaus as global
+                # constants numba folds their zeros and trip counts (a shared helper taking
+                # them as arguments measured 3 % slower per run).
                 if method == _M_RK45:
                     for i in range(n):
                         Fd[0, i] = y_new[i] - y[i]
