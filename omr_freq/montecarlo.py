@@ -156,9 +156,10 @@ class Campaign:
         Redraw the seed of a sampled disturbance (HeldGaussian) in every run.
     rtol, atol, method
         Engine tolerances and integrator (:data:`omr_freq.engine.METHODS`). The default, RK45
-        at rtol 3e-6 and atol 1e-7, kept max |q| error below 2e-7 m against DOP853 at rtol
-        1e-10 over perturbed circle and square runs (m, Iv, p1 +-20 %, q0 5 cm; ``make bench``
-        checks every run of its campaign, :meth:`CampaignResult.accuracy` any campaign's).
+        at rtol 3e-6 and atol 1e-7, kept max |q| error at or below 9.3e-8 m (circle) and 2.1e-7 m
+        (square) against DOP853 at rtol 1e-10 over 150 perturbed draws of every pair (m, Iv, p1
+        +-20 %, q0 5 cm; ``make bench`` checks every run of its campaign,
+        :meth:`CampaignResult.accuracy` any campaign's).
         DOP853 at rtol 5e-7 and atol 1e-9, the earlier default, costs more per run and reached
         1.5e-6 m on the circle and 3.9e-5 m on the square: its error estimate is too optimistic
         in the start-up transient of this mildly stiff loop.

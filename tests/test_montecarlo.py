@@ -171,7 +171,7 @@ def test_loop_rebuilds_each_draw(serial: mc.CampaignResult) -> None:
 
 def test_accuracy_of_the_default_tolerances(serial: mc.CampaignResult) -> None:
     """The default RK45 at rtol 3e-6, atol 1e-7 stays within the 1e-6 m the campaigns promise,
-    on every pair (measured < 2e-7 m on perturbed circle and square runs); DOP853 at a tighter
+    on every pair (measured at most 2.1e-7 m over 150 perturbed squares); DOP853 at a tighter
     rtol is the reference and agrees with RK45's campaign metrics to the same accuracy."""
     acc = serial.accuracy(4, progress=False)
     assert set(acc) == set(serial.campaign.pairs), f"pairs {sorted(acc)}"
