@@ -5,7 +5,8 @@ Cases (medians over repeats, every baseline run in this same process):
 * single: one 30 s circle run of the paper's loop (robot + SESO + NPD, 12 states), output grid
   0.01 s, by python-control (``interconnect`` of nlsys/ss blocks, and one monolithic ``nlsys``,
   each at its default solver settings and at a tolerance matched to the engine's accuracy),
-  solve_ivp (``omr_freq.simulate``) and the engine; accuracy = max |q| error on the grid against
+  solve_ivp (``omr_freq.simulate``) and the engine; accuracy = max |q| error on the grid (x, y in
+  m, theta in rad, as the targets state it: "max |q| error at most 1e-6 m") against
   the engine at rtol 1e-10 (checked against solve_ivp at rtol 1e-10 as well);
 * cold: a fresh interpreter to the first engine result (compiled code from numba's cache);
 * montecarlo: 1000 runs of the 30 s circle with randomized parameters and initial conditions,
@@ -252,7 +253,8 @@ def montecarlo(baseline_s: float, ivp_s: float) -> dict:
         "rtol": c.rtol,
         "atol": c.atol,
         "accuracy_checked_runs": int(np.count_nonzero(np.isfinite(errors))),
-        "max_q_error_m": float(np.nanmax(errors)),
+        # the key of the first bench, when 10 runs were sampled: now every run is checked
+        "max_q_error_m_sampled": float(np.nanmax(errors)),
         "median_q_error_m": float(np.nanmedian(errors)),
         "failed_runs": len(result.failures),
         "scaling": scaling,
@@ -282,7 +284,7 @@ def main() -> int:
     eng = rows[("engine: state on the grid", _note(ENGINE_TOL))]
     verdict = {
         "single_ratio_vs_interconnect": eng["speedup_vs_interconnect_default"],
-        "accuracy_m": max(eng["max_q_error_m"], m["max_q_error_m"]),
+        "accuracy_m": max(eng["max_q_error_m"], m["max_q_error_m_sampled"]),
         "cold_start_s": c["median_wall_s"],
         "montecarlo_runs_per_s": m["runs_per_s"],
         "report_s": rep["wall_s"],
@@ -327,7 +329,7 @@ def main() -> int:
           f"({m['median_s']:.2f} s for 1000), x{m['speedup_vs_interconnect_default']:.0f} vs "
           f"interconnect, x{m['speedup_vs_solve_ivp']:.0f} vs solve_ivp; {m['method']} rtol "
           f"{m['rtol']:g}: max |dq| over all {m['accuracy_checked_runs']} runs "
-          f"{m['max_q_error_m']:.1e} m (median {m['median_q_error_m']:.1e} m)")  # fmt: skip
+          f"{m['max_q_error_m_sampled']:.1e} (median {m['median_q_error_m']:.1e})")  # fmt: skip
     print("scaling: " + ", ".join(f"{r['runs']} runs {r['median_s']:.3f} s" for r in m["scaling"]))
     print(f"report: {rep['wall_s']:.1f} s for the whole omr-freq report (one run)")
     for k, v in verdict.items():

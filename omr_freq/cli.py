@@ -139,7 +139,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=0,
         metavar="N",
         help="re-run the first N draws of every pair against a DOP853 rtol 1e-10 reference and "
-        "report the largest position error (default 0: skip)",
+        "report the largest |q| error (x, y in m, theta in rad; default 0: skip)",
     )
     mc.add_argument("--json", action="store_true", help="print the summary as JSON")
     mc.add_argument(
@@ -351,7 +351,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         summary["accuracy"] = {  # a pair whose re-runs all failed has no error to report: null
             "draws_per_pair": args.accuracy,
             "reference": "DOP853 rtol 1e-10 atol 1e-12",
-            "max_q_error_m": {
+            "units": "m for x and y, rad for theta",
+            "max_q_error": {
                 f"{o}+{c}": max((float(v) for v in e if math.isfinite(v)), default=None)
                 for (o, c), e in errors.items()
             },
@@ -381,12 +382,12 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         print(f"  integrator: {it['method']} rtol {it['rtol']:g} atol {it['atol']:g}")
         if "accuracy" in summary:
             worst = max(
-                (v for v in summary["accuracy"]["max_q_error_m"].values() if v is not None),
+                (v for v in summary["accuracy"]["max_q_error"].values() if v is not None),
                 default=math.nan,
             )
             print(
-                f"  largest position error over the first {args.accuracy} draws of every pair: "
-                f"{worst:.2e} m (against DOP853 at rtol 1e-10)"
+                f"  largest |q| error over the first {args.accuracy} draws of every pair: "
+                f"{worst:.2e} (m, rad; against DOP853 at rtol 1e-10)"
             )
     return 0
 

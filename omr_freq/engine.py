@@ -25,10 +25,11 @@ dense output; the tableau read from scipy's own coefficient file) and RK45 (Dorm
 with Shampine's 4th-order dense output, as solve_ivp's RK45), each with the step-size control of
 scipy's ``solve_ivp`` (same initial step, same safety factors), so at equal tolerances the engine
 and solve_ivp take the same steps. On this loop RK45 is the cheaper of the two at a given
-accuracy: the robot's own velocity poles (about -25 and -30 1/s) keep both methods' steps short
-(0.06-0.09 s on the circle at the campaign tolerances), which RK45 takes with 6 evaluations instead
-of DOP853's 12-16, and its error estimate is the more faithful one in the start-up transient (see
-``make bench`` and :class:`omr_freq.montecarlo.Campaign`).
+accuracy: the robot's own velocity poles (about -25 and -30 1/s) keep both methods' steps short,
+RK45 takes a step with 6 evaluations where DOP853 takes 12 (15 with dense output), and its error
+estimate is the more faithful one in the start-up transient, so for the same worst-case error
+over perturbed runs it needs fewer evaluations (see ``make bench`` and
+:class:`omr_freq.montecarlo.Campaign`).
 
 Segments: the union of the reference's and the disturbances' breakpoints splits [0, T] and each
 segment is integrated with its own piece, restarted at the breakpoint (corners exact); outputs on
@@ -38,7 +39,8 @@ in :mod:`omr_freq.simulate`.
 Metrics without a grid (:meth:`Loop.metrics`, used by :mod:`omr_freq.montecarlo`): per accepted
 step, the dense output gives int |e| (4-point Gauss-Legendre, split at the sign changes of e found
 by root search), int e^2, max |e| (ends, Gauss nodes and the roots of e') and the peak wheel voltage
-(ends and midpoint, refined by golden-section search in a step that raises the running maximum).
+(ends and midpoint; per wheel, where the parabola through those three values peaks inside the step
+near the running maximum, a golden-section search on that wheel's voltage).
 
 A diverging run (state beyond ``state_bound`` or non-finite), a step-size underflow or an exhausted
 evaluation budget raises :class:`~omr_freq.errors.SimulationError` with the time and the cause.
@@ -488,6 +490,13 @@ def _root(a, b, ga, gb, which, j, t0, h, y_old, Fd, ix, P, k):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _uwheel(th, i, sign, t0, h, y_old, Fd, k, ix, P, wk):
+    """sign * u_i at theta inside the step (what the golden-section search maximizes)."""
+    _umax(th, t0, h, y_old, Fd, k, ix, P, wk)
+    return sign * wk[2, _NAUX * ix[_I_NC] + i]
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _umax(th, t0, h, y_old, Fd, k, ix, P, wk):
     """max_i |u_i| at theta inside the step (wk rows: state, derivative, aux scratch)."""
     ybuf = wk[0]
@@ -500,11 +509,11 @@ def _umax(th, t0, h, y_old, Fd, k, ix, P, wk):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _step_metrics(t0, h, y_old, Fd, k, ix, P, met, ev, ed, p0, p1, wk):
+def _step_metrics(t0, h, y_old, Fd, k, ix, P, met, ev, ed, uv, wk):
     """Add one accepted step to met = [int|e|, int e^2, max|e| (n_ch each), peak |u|].
 
     ev, ed: (6, n_ch), rows 0 and 5 hold e and e' at the step's ends; rows 1-4 are filled here
-    at the Gauss nodes.
+    at the Gauss nodes. uv: (2, 3), the wheel voltages at the step's ends.
     """
     nc = ix[_I_NC]
     pts = wk[3]
@@ -579,31 +588,51 @@ def _step_metrics(t0, h, y_old, Fd, k, ix, P, met, ev, ed, p0, p1, wk):
         met[2 * nc + j] = max(met[2 * nc + j], mx)
     if ix[_I_ROBOT]:
         running = met[3 * nc]
-        best = max(p0, p1)
+        best = max(abs(uv[0, 0]), abs(uv[0, 1]), abs(uv[0, 2]), abs(uv[1, 0]), abs(uv[1, 1]),
+                   abs(uv[1, 2]))  # fmt: skip
         # A step whose ends stay below 90 % of the running peak is not searched inside: the error
         # control keeps the state smooth over a step, a 10 % interior bulge of |u| would not pass.
         if best >= 0.9 * running:
-            pm = _umax(0.5, t0, h, y_old, Fd, k, ix, P, wk)
-            if pm > best and pm > running:
-                a = 0.0
-                b = 1.0
-                c = b - _GOLD * (b - a)
-                d = a + _GOLD * (b - a)
-                fc = _umax(c, t0, h, y_old, Fd, k, ix, P, wk)
-                fd = _umax(d, t0, h, y_old, Fd, k, ix, P, wk)
+            best = max(best, _umax(0.5, t0, h, y_old, Fd, k, ix, P, wk))
+            u_mid = wk[4]
+            for i in range(3):
+                u_mid[i] = wk[2, _NAUX * nc + i]
+            for i in range(3):
+                # Per wheel (u_i is smooth, max_i |u_i| is not): the parabola through the ends
+                # and the midpoint; where its vertex lies inside the step and comes within 1 % of
+                # the peak so far, a golden-section search on sign * u_i finds the extremum.
+                a = uv[0, i]
+                m = u_mid[i]
+                b = uv[1, i]
+                cq = 2.0 * a - 4.0 * m + 2.0 * b
+                bq = -3.0 * a + 4.0 * m - b
+                if cq == 0.0:
+                    continue
+                tv = -bq / (2.0 * cq)
+                if not 0.0 < tv < 1.0:
+                    continue
+                pv = a + tv * (bq + tv * cq)
+                if abs(pv) < 0.99 * max(best, running):
+                    continue
+                sg = 1.0 if pv > 0.0 else -1.0
+                lo = 0.0
+                hi = 1.0
+                c = hi - _GOLD * (hi - lo)
+                d = lo + _GOLD * (hi - lo)
+                fc = _uwheel(c, i, sg, t0, h, y_old, Fd, k, ix, P, wk)
+                fd = _uwheel(d, i, sg, t0, h, y_old, Fd, k, ix, P, wk)
                 for _ in range(40):
-                    if b - a < 1e-9:
+                    if hi - lo < 1e-7:
                         break
                     if fc > fd:
-                        b, d, fd = d, c, fc
-                        c = b - _GOLD * (b - a)
-                        fc = _umax(c, t0, h, y_old, Fd, k, ix, P, wk)
+                        hi, d, fd = d, c, fc
+                        c = hi - _GOLD * (hi - lo)
+                        fc = _uwheel(c, i, sg, t0, h, y_old, Fd, k, ix, P, wk)
                     else:
-                        a, c, fc = c, d, fd
-                        d = a + _GOLD * (b - a)
-                        fd = _umax(d, t0, h, y_old, Fd, k, ix, P, wk)
-                pm = max(pm, fc, fd)
-            best = max(best, pm)
+                        lo, c, fc = c, d, fd
+                        d = lo + _GOLD * (hi - lo)
+                        fd = _uwheel(d, i, sg, t0, h, y_old, Fd, k, ix, P, wk)
+                best = max(best, fc, fd)
         met[3 * nc] = max(running, best)
 
 
@@ -655,9 +684,10 @@ def _integrate(
     err3 = np.empty(n)
     Fd = np.zeros((7, n))  # RK45 leaves rows 4-6 at zero: its dense output is a quartic
     aux = np.zeros(naux)
-    wk = np.zeros((4, max(n, naux)))
+    wk = np.zeros((5, max(n, naux)))  # scratch rows: state, derivative, aux, nodes, u_mid
     ev = np.empty((6, nc))
     ed = np.empty((6, nc))
+    uv = np.zeros((2, 3))  # wheel voltages at the step's start and end (metrics of a robot)
     nfev = 0
     n_acc = 0
     n_rej = 0
@@ -677,16 +707,16 @@ def _integrate(
         for i in range(n):
             K[0, i] = dxb[i]
         nfev += 1
-        p0 = 0.0
         if want_metrics:
             for j in range(nc):
                 ev[0, j] = aux[3 * nc + j]
                 ed[0, j] = aux[4 * nc + j]
                 met[2 * nc + j] = max(met[2 * nc + j], abs(ev[0, j]))
             if robot:
-                p0 = max(abs(aux[u0]), abs(aux[u0 + 1]), abs(aux[u0 + 2]))
-                met[3 * nc] = max(met[3 * nc], p0)
-        # Initial step: scipy's select_initial_step (error estimator order 7).
+                for i in range(3):
+                    uv[0, i] = aux[u0 + i]
+                met[3 * nc] = max(met[3 * nc], abs(aux[u0]), abs(aux[u0 + 1]), abs(aux[u0 + 2]))
+        # Initial step: scipy's select_initial_step (error estimator order 7 or 4: -err_exp).
         d0 = 0.0
         d1 = 0.0
         for i in range(n):
@@ -809,13 +839,13 @@ def _integrate(
                 info[1] = t_new
                 info[2] = nfev
                 return
-            p1 = 0.0
             if want_metrics:
                 for j in range(nc):
                     ev[5, j] = aux[3 * nc + j]
                     ed[5, j] = aux[4 * nc + j]
                 if robot:
-                    p1 = max(abs(aux[u0]), abs(aux[u0 + 1]), abs(aux[u0 + 2]))
+                    for i in range(3):
+                        uv[1, i] = aux[u0 + i]
             if want_metrics or (g < g_end and tgrid[g] <= t_new):
                 # The two dense-output blocks stay written out: with the tableaus as global
                 # constants numba folds their zeros and trip counts (a shared helper taking
@@ -857,11 +887,12 @@ def _integrate(
                         X[g, i] = _dense1(Fd, y, th, i)
                     g += 1
                 if want_metrics:
-                    _step_metrics(t, h, y, Fd, kk, ix, P, met, ev, ed, p0, p1, wk)
+                    _step_metrics(t, h, y, Fd, kk, ix, P, met, ev, ed, uv, wk)
                     for j in range(nc):
                         ev[0, j] = ev[5, j]
                         ed[0, j] = ed[5, j]
-                    p0 = p1
+                    for i in range(3):
+                        uv[0, i] = uv[1, i]
             t = t_new
             for i in range(n):
                 y[i] = y_new[i]
@@ -1374,7 +1405,7 @@ class Loop:
         ``method``: ``"DOP853"`` (the default, as :mod:`omr_freq.simulate`) or ``"RK45"``
         (Dormand-Prince 5(4), solve_ivp's RK45). The robot's own velocity poles (about -25 and
         -30 1/s) make the loop mildly stiff and keep either method's steps short; RK45 takes
-        them with 6 evaluations instead of 12 (16 with dense output), and on the perturbed
+        a step with 6 evaluations instead of 12 (15 with dense output), and on the perturbed
         runs of a campaign it is the faster of the two at a given accuracy (``make bench``).
 
         Returns

@@ -156,12 +156,14 @@ def robustness(
 
 
 def campaign_accuracy(results: dict[str, CampaignResult], runs: int = 20) -> dict[str, float]:
-    """Largest max |q| error (m) over the first ``runs`` draws of every pair, per campaign.
+    """Largest max |q| error (x, y in m, theta in rad) over the first ``runs`` draws of every
+    pair, per campaign; NaN where no re-run completed.
 
     See :meth:`omr_freq.montecarlo.CampaignResult.accuracy`; failed runs are left out.
     """
     out = {}
     for name, r in results.items():
-        errs = r.accuracy(min(runs, r.runs), progress=False)
-        out[name] = float(np.nanmax(np.concatenate(list(errs.values()))))
+        errs = np.concatenate(list(r.accuracy(min(runs, r.runs), progress=False).values()))
+        finite = errs[np.isfinite(errs)]
+        out[name] = float(finite.max()) if finite.size else float("nan")
     return out

@@ -155,14 +155,14 @@ class Campaign:
     noise
         Redraw the seed of a sampled disturbance (HeldGaussian) in every run.
     rtol, atol, method
-        Engine tolerances and integrator (:data:`omr_freq.engine.METHODS`). The default, RK45
-        at rtol 3e-6 and atol 1e-7, kept max |q| error at or below 9.3e-8 m (circle) and 2.1e-7 m
-        (square) against DOP853 at rtol 1e-10 over 150 perturbed draws of every pair (m, Iv, p1
-        +-20 %, q0 5 cm; ``make bench`` checks every run of its campaign,
-        :meth:`CampaignResult.accuracy` any campaign's).
-        DOP853 at rtol 5e-7 and atol 1e-9, the earlier default, costs more per run and reached
-        1.5e-6 m on the circle and 3.9e-5 m on the square: its error estimate is too optimistic
-        in the start-up transient of this mildly stiff loop.
+        Engine tolerances and integrator (:data:`omr_freq.engine.METHODS`). Measured against
+        DOP853 at rtol 1e-10 over the first 150 draws (seed 0) of every pair of
+        ``robustness.campaign_for("circle")`` and ``("square")``, the default RK45 at rtol 3e-6
+        and atol 1e-7 errs by at most 9.8e-8 m in x-y and 2.1e-7 rad in theta; DOP853 at rtol
+        5e-7 and atol 1e-9, the earlier default, costs more per run and errs by up to 2.5e-5 m
+        and 5.1e-5 rad (square; 1.8e-6 m on the circle): its error estimate is too optimistic in
+        the start-up transient of this mildly stiff loop. ``make bench`` checks every run of its
+        campaign, :meth:`CampaignResult.accuracy` any campaign's.
     actuation
         ``"voltage"`` (default): u = B_nominal^-1 tau reaches the robot through B_true, so p2 and
         L0 act as they would physically; ``"force"``: tau is applied exactly (simulate.py).
@@ -462,9 +462,9 @@ def _shutdown_pool() -> None:
 
 
 def _chunks(runs: int, workers: int, chunk_size: int | None) -> list[tuple[int, int]]:
-    """Task bounds: ``chunk_size`` runs each, or by default guided (each task a quarter of what
-    is left per worker, down to a few runs), so that the workers finish together: on 2 cores
-    that gave 2645 runs/s where fixed chunks of 63 gave 2405 (medians of 7)."""
+    """Task bounds: ``chunk_size`` runs each, or by default guided (each task half of each
+    worker's share of what is left, down to a few runs), so that the workers finish together:
+    on 2 cores that gave 2645 runs/s where fixed chunks of 63 gave 2405 (medians of 7)."""
     if chunk_size is not None:
         return [(a, min(a + int(chunk_size), runs)) for a in range(0, runs, int(chunk_size))]
     smallest = max(1, min(8, runs // (4 * workers)))
@@ -536,7 +536,10 @@ class CampaignResult:
     def loop(self, i: int, observer: str, controller: str) -> engine.Loop:
         """The engine loop of run ``i`` for one pair: its plant, start and disturbance draw.
 
-        ``result.loop(i, "seso", "npd").solve(...)`` re-runs the draw with a grid to look at.
+        ``loop.metrics(c.rtol, c.atol, method=c.method)`` (c = ``result.campaign``) gives the
+        campaign's metrics bit for bit; ``loop.solve(c.rtol, c.atol, method=c.method,
+        dt_output=0.01)`` re-runs the draw on a grid (without those arguments the engine's own
+        defaults apply: DOP853 at rtol 1e-9).
         """
         c = self.campaign
         check_choice("pair", (observer, controller), c.pairs)
@@ -571,15 +574,24 @@ class CampaignResult:
         dt_output: float = 0.01,
         progress: bool | None = None,
     ) -> dict[tuple[str, str], Array]:
-        """Max |q - q_ref| in m (on a grid) of the first ``runs`` draws of every pair.
+        """Max |q - q_ref| on a grid (x, y in m, theta in rad) of the first ``runs`` draws of
+        every pair.
 
         Each draw runs again on the grid at the campaign's method and tolerances and against a
         DOP853 reference at ``rtol``/``atol``; what a campaign's metrics rest on, measured.
         Failed runs give NaN.
         """
-        n = self.runs if runs is None else int(runs)
-        if isinstance(runs, bool) or not 0 < n <= self.runs:
-            raise ParameterError(f"`runs` must be in [1, {self.runs}] or None, got {runs!r}")
+        if runs is None:
+            runs = self.runs
+        if (
+            isinstance(runs, bool)
+            or not isinstance(runs, int | np.integer)
+            or not 0 < runs <= self.runs
+        ):
+            raise ParameterError(
+                f"`runs` must be an integer in [1, {self.runs}] or None, got {runs!r}"
+            )
+        n = int(runs)
         c = self.campaign
         show = (sys.stderr.isatty() and n * len(c.pairs) >= 200) if progress is None else progress
         bar = None
@@ -695,8 +707,8 @@ def run(
     progress
         Show a tqdm bar; None: only when stderr is a terminal and the campaign is long.
     chunk_size
-        Runs per task (default: guided, tasks shrinking from a quarter of the runs per worker
-        to a few runs, so that the workers finish together).
+        Runs per task (default: guided, tasks shrinking from half of each worker's share to a
+        few runs, so that the workers finish together).
     on_failure
         ``"raise"``: a diverging run raises :class:`~omr_freq.errors.SimulationError` (run index,
         pair, time, cause); ``"record"``: its metrics are NaN and it is listed in ``failures``.

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import importlib.metadata
+import math
 import platform
 import subprocess
 import tempfile
@@ -486,10 +487,14 @@ def _robustness_section(
     first = next(iter(results.values())).campaign
     settings = f"{first.method} at rtol {first.rtol:g}, atol {first.atol:g}"
     if accuracy:
-        checked = "; ".join(f"{name} {err:.1e} m" for name, err in accuracy.items())
+        checked = "; ".join(
+            f"{name} {err:.1e}" if math.isfinite(err) else f"{name}: no run completed"
+            for name, err in accuracy.items()
+        )
+        draws = min(_ACCURACY_RUNS, *(r.runs for r in results.values()))
         settings += (
-            f"; the largest position error of the draws re-run against a DOP853 reference at "
-            f"rtol 1e-10 (the first {_ACCURACY_RUNS} draws of every pair): {checked}"
+            f"; the largest |q| error (x, y in m, theta in rad) of the draws re-run against a "
+            f"DOP853 reference at rtol 1e-10 (the first {draws} draws of every pair): {checked}"
         )
     parts = []
     for name, r in results.items():

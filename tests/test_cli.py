@@ -151,10 +151,10 @@ def test_montecarlo_accuracy(capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["integrator"] == {"method": "RK45", "rtol": 3e-6, "atol": 1e-7}, data["integrator"]
     acc = data["accuracy"]
-    assert acc["draws_per_pair"] == 2 and len(acc["max_q_error_m"]) == 6, acc
-    assert all(0.0 < v < 1e-6 for v in acc["max_q_error_m"].values()), acc["max_q_error_m"]
+    assert acc["draws_per_pair"] == 2 and len(acc["max_q_error"]) == 6, acc
+    assert all(0.0 < v < 1e-6 for v in acc["max_q_error"].values()), acc["max_q_error"]
     assert main(argv[:-1]) == 0
-    assert "largest position error over the first 2 draws" in capsys.readouterr().out
+    assert "largest |q| error over the first 2 draws" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(

@@ -169,10 +169,26 @@ def test_loop_rebuilds_each_draw(serial: mc.CampaignResult) -> None:
         assert m["iae_x"] == noisy.metric("iae_x", "seso", "lpd")[i], f"noise draw {i}"
 
 
+def test_grid_free_metrics_on_perturbed_draws(serial: mc.CampaignResult) -> None:
+    """On the campaign's perturbed draws (p2 and L0 off, so B_true differs from B_nominal) the
+    grid-free metrics at a tight tolerance equal tracking_indices of a 0.1 ms grid: the peak
+    voltage within 1e-5 V (measured 4e-7 V; before the per-wheel search it missed interior
+    peaks by up to 7e-3 V), every error index within 1e-8 (measured 1e-9)."""
+    for pair in serial.campaign.pairs:
+        for i in range(4):
+            loop = serial.loop(i, *pair)
+            ours = loop.metrics(1e-10, 1e-12)
+            grid = tracking_indices(loop.solve(1e-10, 1e-12, dt_output=1e-4))
+            for k, v in ours.items():
+                tol = 1e-5 if k == "peak_voltage" else 1e-8
+                assert abs(v - grid[k]) < tol, f"draw {i} {pair} {k}: {v} vs grid {grid[k]}"
+
+
 def test_accuracy_of_the_default_tolerances(serial: mc.CampaignResult) -> None:
-    """The default RK45 at rtol 3e-6, atol 1e-7 stays within the 1e-6 m the campaigns promise,
-    on every pair (measured at most 2.1e-7 m over 150 perturbed squares); DOP853 at a tighter
-    rtol is the reference and agrees with RK45's campaign metrics to the same accuracy."""
+    """The default RK45 at rtol 3e-6, atol 1e-7 stays within the 1e-6 the campaigns promise on
+    every pair of this (3 s circle) campaign, and its IAE agrees with DOP853 at rtol 1e-9 to
+    1e-5 relative (measured 7e-7). Over 150 draws of the full circle and square campaigns the
+    error measured at most 9.8e-8 m in x-y, 2.1e-7 rad in theta (Campaign's docstring)."""
     acc = serial.accuracy(4, progress=False)
     assert set(acc) == set(serial.campaign.pairs), f"pairs {sorted(acc)}"
     for pair, err in acc.items():
@@ -185,7 +201,7 @@ def test_accuracy_of_the_default_tolerances(serial: mc.CampaignResult) -> None:
     for pair in serial.campaign.pairs:
         a = serial.metric("iae_xy", *pair)[:4]
         b = tight.metric("iae_xy", *pair)
-        assert np.allclose(a, b, rtol=1e-4, atol=1e-9), f"{pair}: RK45 {a} vs DOP853 {b}"
+        assert np.allclose(a, b, rtol=1e-5, atol=0.0), f"{pair}: RK45 {a} vs DOP853 {b}"
 
 
 def test_tables(serial: mc.CampaignResult) -> None:
@@ -265,8 +281,12 @@ def test_run_bad_input(kwargs: dict, match: str) -> None:
     [
         (lambda r: r.loop(10, "seso", "npd"), r"`i` must be a run index in \[0, 10\)"),
         (lambda r: r.loop(0, "reso", "npd"), "`pair` must be one of"),
-        (lambda r: r.accuracy(0), r"`runs` must be in \[1, 10\]"),
-        (lambda r: r.accuracy(11), r"`runs` must be in \[1, 10\]"),
+        (lambda r: r.accuracy(0), r"`runs` must be an integer in \[1, 10\]"),
+        (lambda r: r.accuracy(11), r"`runs` must be an integer in \[1, 10\]"),
+        (lambda r: r.accuracy(2.5), "`runs` must be an integer"),
+        (lambda r: r.accuracy("2"), "`runs` must be an integer"),
+        (lambda r: r.accuracy(True), "`runs` must be an integer"),
+        (lambda r: r.accuracy(np.float64(1.0)), "`runs` must be an integer"),
     ],
 )
 def test_result_bad_input(serial: mc.CampaignResult, call: object, match: str) -> None:
