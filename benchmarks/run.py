@@ -185,7 +185,7 @@ COLD = (
     "from omr_freq import engine; from omr_freq.scenarios import scenario; "
     "t1 = time.perf_counter(); "
     f"r = engine.run(scenario('circle'), 'seso', 'npd', dt_output=0.01, **{ENGINE_TOL!r}); "
-    "t2 = time.perf_counter(); print(t1 - t0, t2 - t1)"
+    "t2 = time.perf_counter(); print(t1 - t0, t2 - t1, flush=True)"
 )
 IMPORT_CONTROL = (
     "import time; t0 = time.perf_counter(); import control; print(time.perf_counter() - t0)"
@@ -193,22 +193,31 @@ IMPORT_CONTROL = (
 
 
 def cold() -> dict:
+    """Spawn to first result (the target: the parent reads the child's line the moment the run
+    has returned) and spawn to exit (adds the interpreter's teardown, about 0.25 s here)."""
     env = dict(os.environ)
     subprocess.run([sys.executable, "-c", COLD], check=True, env=env, cwd=ROOT,
                    capture_output=True)  # fmt: skip
-    walls, imports, firsts = [], [], []
-    for _ in range(3):
+    results, walls, imports, firsts = [], [], [], []
+    for _ in range(5):
         t0 = time.perf_counter()
-        out = subprocess.run([sys.executable, "-c", COLD], check=True, env=env, cwd=ROOT,
-                             capture_output=True, text=True)  # fmt: skip
+        argv = [sys.executable, "-c", COLD]
+        with subprocess.Popen(argv, env=env, cwd=ROOT, text=True, stdout=subprocess.PIPE,
+                              stderr=subprocess.DEVNULL) as child:  # fmt: skip
+            line = child.stdout.readline()  # type: ignore[union-attr]
+            results.append(time.perf_counter() - t0)
+            child.wait()
         walls.append(time.perf_counter() - t0)
-        a, b = (float(v) for v in out.stdout.split())
+        if child.returncode != 0:
+            raise RuntimeError(f"the cold-start child failed with status {child.returncode}")
+        a, b = (float(v) for v in line.split())
         imports.append(a)
         firsts.append(b)
     ctl = subprocess.run([sys.executable, "-c", IMPORT_CONTROL], check=True, env=env, cwd=ROOT,
                          capture_output=True, text=True)  # fmt: skip
     return {
         "case": "fresh interpreter -> first 30 s circle result (numba cache warm)",
+        "median_to_result_s": statistics.median(results),
         "median_wall_s": statistics.median(walls),
         "median_import_s": statistics.median(imports),
         "median_first_run_s": statistics.median(firsts),
@@ -285,7 +294,7 @@ def main() -> int:
     verdict = {
         "single_ratio_vs_interconnect": eng["speedup_vs_interconnect_default"],
         "accuracy_m": max(eng["max_q_error_m"], m["max_q_error_m_sampled"]),
-        "cold_start_s": c["median_wall_s"],
+        "cold_start_s": c["median_to_result_s"],
         "montecarlo_runs_per_s": m["runs_per_s"],
         "report_s": rep["wall_s"],
     }
@@ -322,7 +331,8 @@ def main() -> int:
         print(f"{r['path']:32} {r['note']:27} {r['median_s'] * 1e3:8.3f}ms "
               f"{r['min_s'] * 1e3:7.3f}ms {r['speedup_vs_interconnect_default']:9.0f} "
               f"{r['speedup_min_vs_min']:6.0f} {err:>9}")  # fmt: skip
-    print(f"cold start: {c['median_wall_s']:.2f} s wall (imports {c['median_import_s']:.2f} s, "
+    print(f"cold start: {c['median_to_result_s']:.2f} s to the first result, "
+          f"{c['median_wall_s']:.2f} s to exit (imports {c['median_import_s']:.2f} s, "
           f"first run {c['median_first_run_s'] * 1e3:.1f} ms; python-control import alone "
           f"{c['import_python_control_alone_s']:.2f} s)")  # fmt: skip
     print(f"monte carlo: {m['runs_per_s']:.0f} runs/s on {m['workers']} workers "
