@@ -39,10 +39,10 @@ sys.path.insert(0, str(ROOT))
 
 import control as ct  # noqa: E402
 
-from omr_freq import engine, model  # noqa: E402
+from omr_freq import engine  # noqa: E402
 from omr_freq import montecarlo as mc  # noqa: E402
-from omr_freq.controllers import NPD, control_force  # noqa: E402
-from omr_freq.params import RobotParams  # noqa: E402
+from omr_freq.controllers import NPD  # noqa: E402
+from omr_freq.interconnect import closed_loop  # noqa: E402
 from omr_freq.scenarios import CircleReference, run, scenario  # noqa: E402
 
 DT = 0.01
@@ -58,7 +58,6 @@ TARGETS = {
     "report_s": 60.0,
 }
 LOWER_IS_BETTER = ("accuracy_m", "cold_start_s", "report_s")
-P = RobotParams()
 
 
 _MIN: dict[int, float] = {}  # fastest repeat of each timed call, by id of its result
@@ -72,51 +71,6 @@ def _median_time(fn, repeats: int) -> tuple[float, object]:
         times.append(time.perf_counter() - t0)
     _MIN[id(out)] = min(times)  # this VM's speed drifts by 2x: the minimum is reported too
     return statistics.median(times), out
-
-
-def _blocks(obs, ctrl) -> ct.InterconnectedSystem:
-    """Robot, law and observer as python-control blocks (as tests/test_simulate.py)."""
-    ref = CircleReference()
-
-    def robot_update(t, x, u, params):
-        return np.concatenate([x[3:], model.acceleration(P, x[:3], x[3:], u)])
-
-    def law(t, x, u, params):
-        q, v, fh = u[:3], u[3:6], u[6:9]
-        qd, qd_dot, qd_ddot = ref(t)
-        tau, _, _ = control_force(ctrl, P.M_diag, q - qd, v - qd_dot, qd_ddot, fh)
-        return np.concatenate([model.voltages_from_forces(P, q[2], tau), tau])
-
-    qn, vn = ["qx", "qy", "qt"], ["vx", "vy", "vt"]
-    robot = ct.nlsys(
-        robot_update, lambda t, x, u, params: x, inputs=["u1", "u2", "u3"], outputs=qn + vn,
-        states=6, name="robot",
-    )  # fmt: skip
-    controller = ct.nlsys(
-        None, law, inputs=[*qn, *vn, "Fx", "Fy", "Ft"],
-        outputs=["u1", "u2", "u3", "tx", "ty", "tt"], name="controller",
-    )  # fmt: skip
-    ss = obs.as_statespace()
-    observer = ct.ss(
-        ss.A, ss.B, ss.C, ss.D, inputs=[*vn, "tx", "ty", "tt"], outputs=["Fx", "Fy", "Ft"],
-        name="observer",
-    )  # fmt: skip
-    return ct.interconnect([robot, controller, observer], inputs=[], outputs=qn)
-
-
-def _monolithic(obs, ctrl) -> ct.NonlinearIOSystem:
-    """The same loop as one nlsys (12 states, one update function)."""
-    ref = CircleReference()
-
-    def update(t, x, u, params):
-        q, v, z = x[:3], x[3:6], x[6:]
-        fh = obs.F_hat(z, v)
-        qd, qd_dot, qd_ddot = ref(t)
-        tau, _, _ = control_force(ctrl, P.M_diag, q - qd, v - qd_dot, qd_ddot, fh)
-        u_v = model.voltages_from_forces(P, q[2], tau)
-        return np.concatenate([v, model.acceleration(P, q, v, u_v), obs.derivative(z, v, tau)])
-
-    return ct.nlsys(update, lambda t, x, u, params: x[:3], inputs=0, outputs=3, states=12)
 
 
 def _note(tol: dict) -> str:
@@ -137,8 +91,8 @@ def single() -> dict:
             "note": note, "max_q_error_m": float(np.abs(q - ref.q).max()),
         })  # fmt: skip
 
-    blocks = _blocks(ref.observer, NPD())
-    mono = _monolithic(ref.observer, NPD())
+    blocks = closed_loop(ref.observer, NPD(), CircleReference())
+    mono = closed_loop(ref.observer, NPD(), CircleReference(), form="monolithic")
     for label, sys_, kw in (
         ("python-control interconnect", blocks, {}),
         ("python-control interconnect", blocks, {"solve_ivp_method": "DOP853",

@@ -18,7 +18,8 @@ control law (8)-(11)), and nothing of it is written again here as formulas:
   cannot represent is refused instead of approximated.
 
 The tests hold the engine against :mod:`omr_freq.simulate` (solve_ivp), against the python-control
-``interconnect`` of the same blocks and against matrix exponentials of the linear x-channel loops.
+``interconnect`` of the same blocks (:func:`omr_freq.interconnect.closed_loop`) and against matrix
+exponentials of the linear x-channel loops.
 
 Integrators (``method``): DOP853 (Dormand-Prince 8(5,3), Hairer's error estimator and 7th-order
 dense output; the tableau read from scipy's own coefficient file) and RK45 (Dormand-Prince 5(4)

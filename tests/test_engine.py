@@ -17,8 +17,9 @@ import pytest
 import scipy.linalg
 
 from omr_freq import engine, model
-from omr_freq.controllers import LPD, NPD, control_force
+from omr_freq.controllers import LPD, NPD
 from omr_freq.errors import ParameterError, SimulationError
+from omr_freq.interconnect import closed_loop
 from omr_freq.metrics import tracking_indices
 from omr_freq.observers import Observer
 from omr_freq.params import OBSERVERS, RobotParams
@@ -139,56 +140,11 @@ def test_voltage_limit_matches_simulate() -> None:
 # --- against python-control --------------------------------------------------------------------
 
 
-def _python_control_loop(obs: Observer, ctrl: object) -> ct.InterconnectedSystem:
-    """Robot (model.py), law (controllers.py), observer (lti.py via Observer) as blocks."""
-    ref = CircleReference()
-
-    def robot_update(t, x, u, params):
-        return np.concatenate([x[3:], model.acceleration(P, x[:3], x[3:], u)])
-
-    def law(t, x, u, params):
-        q, v, fh = u[:3], u[3:6], u[6:9]
-        qd, qd_dot, qd_ddot = ref(t)
-        tau, _, _ = control_force(ctrl, P.M_diag, q - qd, v - qd_dot, qd_ddot, fh)
-        return np.concatenate([model.voltages_from_forces(P, q[2], tau), tau])
-
-    q_names, v_names = ["qx", "qy", "qt"], ["vx", "vy", "vt"]
-    robot = ct.nlsys(
-        robot_update,
-        lambda t, x, u, params: x,
-        inputs=["u1", "u2", "u3"],
-        outputs=q_names + v_names,
-        states=6,
-        name="robot",
-    )
-    controller = ct.nlsys(
-        None,
-        law,
-        inputs=[*q_names, *v_names, "Fx", "Fy", "Ft"],
-        outputs=["u1", "u2", "u3", "tx", "ty", "tt"],
-        name="controller",
-    )
-    ss = obs.as_statespace()
-    meas = q_names if obs.name == "teso" else v_names
-    observer = ct.ss(
-        ss.A,
-        ss.B,
-        ss.C,
-        ss.D,
-        inputs=[*meas, "tx", "ty", "tt"],
-        outputs=["Fx", "Fy", "Ft"],
-        name="observer",
-    )
-    return ct.interconnect(
-        [robot, controller, observer], inputs=[], outputs=[*q_names, "Fx", "Fy", "Ft"]
-    )
-
-
 def test_python_control_interconnect_agrees() -> None:
     """2 s of the circle, SESO + NPD, from python-control's input_output_response: <= 1e-9 m."""
     sc = replace(scenario("circle"), duration=2.0, dt_output=0.01)
     ours = engine.run(sc, "seso", "npd", rtol=1e-11, atol=1e-12)
-    loop = _python_control_loop(ours.observer, NPD())
+    loop = closed_loop(ours.observer, NPD(), CircleReference())
     resp = ct.input_output_response(
         loop,
         ours.t,

@@ -18,6 +18,7 @@ import scipy.linalg
 from omr_freq import model
 from omr_freq.controllers import LPD, NPD, control_force
 from omr_freq.errors import ParameterError, SimulationError
+from omr_freq.interconnect import closed_loop, initial_state
 from omr_freq.observers import Observer
 from omr_freq.params import OBSERVERS, RobotParams
 from omr_freq.scenarios import (
@@ -250,41 +251,6 @@ def test_convergence_with_tolerance() -> None:
 # --- (a) python-control reference path --------------------------------------------------------
 
 
-def _python_control_loop(
-    obs: Observer, ctrl: object, ref: CircleReference
-) -> ct.InterconnectedSystem:
-    """Robot (model.py), controller (controllers.py) and observer (lti.py) as python-control
-    blocks."""
-
-    def robot_update(t, x, u, params):
-        return np.concatenate([x[3:], model.acceleration(P, x[:3], x[3:], u)])
-
-    robot = ct.nlsys(
-        robot_update, lambda t, x, u, params: x, inputs=["u1", "u2", "u3"],
-        outputs=["qx", "qy", "qt", "vx", "vy", "vt"], states=6, name="robot",
-    )  # fmt: skip
-
-    def controller_output(t, x, u, params):
-        q, v, fh = u[:3], u[3:6], u[6:9]
-        qd, qd_dot, qd_ddot = ref(t)
-        tau, _, _ = control_force(ctrl, P.M_diag, q - qd, v - qd_dot, qd_ddot, fh)
-        return np.concatenate([model.voltages_from_forces(P, q[2], tau), tau])
-
-    controller = ct.nlsys(
-        None, controller_output, inputs=["qx", "qy", "qt", "vx", "vy", "vt", "Fx", "Fy", "Ft"],
-        outputs=["u1", "u2", "u3", "tx", "ty", "tt"], name="controller",
-    )  # fmt: skip
-    ss = obs.as_statespace()
-    meas = ["qx", "qy", "qt"] if obs.name == "teso" else ["vx", "vy", "vt"]
-    observer = ct.ss(
-        ss.A, ss.B, ss.C, ss.D, inputs=[*meas, "tx", "ty", "tt"], outputs=["Fx", "Fy", "Ft"],
-        name="observer",
-    )  # fmt: skip
-    return ct.interconnect(
-        [robot, controller, observer], inputs=[], outputs=["qx", "qy", "qt", "Fx", "Fy", "Ft"]
-    )
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("name", "ctrl", "duration"), [("seso", NPD(), 30.0), ("teso", LPD(32.0, 5.02), 5.0)]
@@ -295,9 +261,8 @@ def test_python_control_agrees_on_circle(name: str, ctrl: object, duration: floa
     sc = replace(scenario("circle"), duration=duration, dt_output=0.01)
     ours = run(sc, name, ctrl, rtol=1e-11, atol=1e-12)
     obs = ours.observer
-    loop = _python_control_loop(obs, ctrl, CircleReference())
-    y0 = np.array(sc.q0 if name == "teso" else sc.q_dot0)
-    x0 = np.concatenate([sc.q0, sc.q_dot0, obs.initial_state(y0)])
+    loop = closed_loop(obs, ctrl, CircleReference())
+    x0 = initial_state(obs, sc.q0, sc.q_dot0)
     resp = ct.input_output_response(
         loop, ours.t, 0.0, x0, solve_ivp_method="DOP853",
         solve_ivp_kwargs={"rtol": 1e-11, "atol": 1e-12},
