@@ -293,9 +293,6 @@ class _Plan:
 
 
 def _plan(c: Campaign) -> _Plan:
-    from .scenarios import HeldGaussian
-    from .simulate import AdditiveDisturbance
-
     sc = c.scenario
     pairs = []
     loops = []
@@ -317,26 +314,40 @@ def _plan(c: Campaign) -> _Plan:
         pairs.append(_PairPlan(loop.flags, loop.parts, z0, gain, obs.measured_label == "q"))
         loops.append(loop)
     loop = loops[0]
-    noise = None
-    dist = sc.disturbance
+    return _Plan(
+        pairs=tuple(pairs), names=tuple(c.parameters), dists=tuple(c.parameters.values()),
+        q0=np.asarray(sc.q0, dtype=float), q_dot0=np.asarray(sc.q_dot0, dtype=float),
+        q0_dists=c.q0, q_dot0_dists=c.q_dot0, edges=loop.edges, channels=loop.channels,
+        duration=loop.duration, nominal=loop.nominal, actuation=loop.actuation,
+        u_limit=loop.u_limit, coupled=loop.coupled, noise=_noise_plan(c, loop.edges),
+        rtol=c.rtol, atol=c.atol,
+        method=engine.method_code(c.method),
+    )  # fmt: skip
+
+
+def _noise_plan(c: Campaign, edges: Array) -> tuple[float, float, int, NDArray[np.int64]] | None:
+    """(mean, std, samples, sample index of each segment) of a redrawn held Gaussian, or None."""
+    from .scenarios import HeldGaussian
+    from .simulate import AdditiveDisturbance
+
+    dist = c.scenario.disturbance
     if isinstance(dist, AdditiveDisturbance):
         held = [s for s in dist.signals if isinstance(s, HeldGaussian)]
         if held:
             raise ParameterError(  # pragma: no cover - no such registered scenario
                 "a campaign redraws the noise of a channel scenario's HeldGaussian only"
             )
-    if c.noise and isinstance(dist, HeldGaussian):
-        mid = 0.5 * (loop.edges[:-1] + loop.edges[1:])
-        idx = np.searchsorted(np.asarray(dist.breakpoints, dtype=float), mid, "right")
-        noise = (dist.mean, dist.std, dist.n_samples, idx.astype(np.int64))
-    return _Plan(
-        pairs=tuple(pairs), names=tuple(c.parameters), dists=tuple(c.parameters.values()),
-        q0=np.asarray(sc.q0, dtype=float), q_dot0=np.asarray(sc.q_dot0, dtype=float),
-        q0_dists=c.q0, q_dot0_dists=c.q_dot0, edges=loop.edges, channels=loop.channels,
-        duration=loop.duration, nominal=loop.nominal, actuation=loop.actuation,
-        u_limit=loop.u_limit, coupled=loop.coupled, noise=noise, rtol=c.rtol, atol=c.atol,
-        method=engine.method_code(c.method),
-    )  # fmt: skip
+    if not (c.noise and isinstance(dist, HeldGaussian)):
+        return None
+    mid = 0.5 * (edges[:-1] + edges[1:])
+    idx = np.searchsorted(np.asarray(dist.breakpoints, dtype=float), mid, "right")
+    return dist.mean, dist.std, dist.n_samples, idx.astype(np.int64)
+
+
+def _noise_pieces(noise: tuple[float, float, int, NDArray[np.int64]], seed: int) -> Array:
+    """The held Gaussian's value on each segment for one run's noise seed."""
+    mean, std, ns, idx = noise
+    return (mean + std * np.random.default_rng(seed).standard_normal(ns))[idx]
 
 
 def _draws(plan: _Plan, seed: int, i: int) -> tuple[Array, Array, Array, int]:
@@ -403,9 +414,7 @@ def _run_chunk(plan: _Plan, seed: int, start: int, stop: int) -> dict:
             values += [bp, bo, bci, tp, to]
             direct[r] = mode
         if plan.noise is not None:
-            mean, std, ns, idx = plan.noise
-            samples = mean + std * np.random.default_rng(noise_seed).standard_normal(ns)
-            values.append(samples[idx])
+            values.append(_noise_pieces(plan.noise, noise_seed))
         V[r] = np.concatenate([np.ravel(v) for v in values])
     for p, (pair, (ix, P)) in enumerate(zip(plan.pairs, templates, strict=True)):
         IX = np.repeat(ix[None, :], n, axis=0)
@@ -545,7 +554,8 @@ class CampaignResult:
         check_choice("pair", (observer, controller), c.pairs)
         if isinstance(i, bool) or not isinstance(i, int | np.integer) or not 0 <= i < self.runs:
             raise ParameterError(f"`i` must be a run index in [0, {self.runs}), got {i!r}")
-        return self._draw_loop(self._base_loop(observer, controller), _plan(c).noise, int(i))
+        base = self._base_loop(observer, controller)
+        return self._draw_loop(base, _noise_plan(c, base.edges), int(i))
 
     def _base_loop(self, observer: str, controller: str) -> engine.Loop:
         c = self.campaign
@@ -560,9 +570,8 @@ class CampaignResult:
         loop = loop.with_plant(replace(loop.nominal, **factors))
         loop = loop.with_initial(self.q0[i], self.q_dot0[i])
         if noise is not None:
-            mean, std, ns, idx = noise
-            draw = mean + std * np.random.default_rng(int(self.noise_seeds[i])).standard_normal(ns)
-            loop = loop.with_disturbance_pieces(draw[idx].reshape(loop.parts["dpc"].shape))
+            pieces = _noise_pieces(noise, int(self.noise_seeds[i]))
+            loop = loop.with_disturbance_pieces(pieces.reshape(loop.parts["dpc"].shape))
         return loop
 
     def accuracy(
@@ -593,17 +602,18 @@ class CampaignResult:
             )
         n = int(runs)
         c = self.campaign
-        show = (sys.stderr.isatty() and n * len(c.pairs) >= 200) if progress is None else progress
+        show = sys.stderr.isatty() and n * len(c.pairs) >= 200
+        show = show if progress is None else bool(progress)
         bar = None
         if show:
             from tqdm import tqdm
 
             bar = tqdm(total=n * len(c.pairs), unit="run", desc="accuracy", leave=False)
         out = {}
-        noise = _plan(c).noise
         try:
             for pair in c.pairs:
                 base = self._base_loop(*pair)
+                noise = _noise_plan(c, base.edges)
                 err = np.full(n, np.nan)
                 for i in range(n):
                     if bar is not None:
