@@ -160,10 +160,10 @@ def cold() -> dict:
                               stderr=subprocess.DEVNULL) as child:  # fmt: skip
             line = child.stdout.readline()  # type: ignore[union-attr]
             results.append(time.perf_counter() - t0)
-            child.wait()
+            child.wait(timeout=120)
         walls.append(time.perf_counter() - t0)
-        if child.returncode != 0:
-            raise RuntimeError(f"the cold-start child failed with status {child.returncode}")
+        if child.returncode != 0:  # run it again to show why
+            subprocess.run([sys.executable, "-c", COLD], check=True, env=env, cwd=ROOT)
         a, b = (float(v) for v in line.split())
         imports.append(a)
         firsts.append(b)

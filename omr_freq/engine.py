@@ -600,8 +600,10 @@ def _step_metrics(t0, h, y_old, Fd, k, ix, P, met, ev, ed, uv, wk):
                 u_mid[i] = wk[2, _NAUX * nc + i]
             for i in range(3):
                 # Per wheel (u_i is smooth, max_i |u_i| is not): the parabola through the ends
-                # and the midpoint; where its vertex lies inside the step and comes within 1 % of
-                # the peak so far, a golden-section search on sign * u_i finds the extremum.
+                # and the midpoint; where its vertex lies within half a step of this one (a fit
+                # over a long step can put a peak just inside it just outside) and comes within
+                # 1 % of the peak so far, a golden-section search of sign * u_i over the step
+                # finds the extremum.
                 a = uv[0, i]
                 m = u_mid[i]
                 b = uv[1, i]
@@ -610,7 +612,7 @@ def _step_metrics(t0, h, y_old, Fd, k, ix, P, met, ev, ed, uv, wk):
                 if cq == 0.0:
                     continue
                 tv = -bq / (2.0 * cq)
-                if not 0.0 < tv < 1.0:
+                if not -0.5 < tv < 1.5:
                     continue
                 pv = a + tv * (bq + tv * cq)
                 if abs(pv) < 0.99 * max(best, running):

@@ -9,7 +9,9 @@ u = B(theta)^-1 tau) and the observer (its derived realization,
 ``control.input_output_response`` integrates either, and the tests and ``make bench`` hold
 :mod:`omr_freq.engine` and :mod:`omr_freq.simulate` against it.
 
-The state is [q, q', z], the engine's order; the loop has no inputs and outputs q and F^.
+The state is [q, q', z], the engine's order; the loop has no inputs and outputs q and F^. It has
+no disturbance input either: the scenarios with an external force (Figs. 6-9) run in
+:mod:`omr_freq.simulate` and the engine.
 """
 
 from __future__ import annotations
@@ -145,6 +147,8 @@ def closed_loop(
 
 def initial_state(observer: Observer, q0: object, q_dot0: object) -> NDArray[np.float64]:
     """[q0, q'0, z0] with the observer started from its estimates of the measured y0."""
+    if not isinstance(observer, Observer):
+        raise ParameterError(f"`observer` must be an Observer, got {observer!r}")
     q0 = np.asarray(q0, dtype=float)
     q_dot0 = np.asarray(q_dot0, dtype=float)
     if q0.shape != (3,) or q_dot0.shape != (3,):

@@ -92,6 +92,7 @@ BAD = [
         "`form` must be one of",
     ),
     (lambda: initial_state(Observer("seso"), (0.8, 0.0), QD0), "`q0` and `q_dot0` must have"),
+    (lambda: initial_state("seso", Q0, QD0), "`observer` must be an Observer"),
 ]
 
 

@@ -184,6 +184,25 @@ def test_grid_free_metrics_on_perturbed_draws(serial: mc.CampaignResult) -> None
                 assert abs(v - grid[k]) < tol, f"draw {i} {pair} {k}: {v} vs grid {grid[k]}"
 
 
+def test_peak_voltage_at_the_campaign_tolerances() -> None:
+    """At the campaign's own tolerances (long RK45 steps) the grid-free peak voltage is never
+    below the 50 us grid of the same integration (same steps, same dense output) and exceeds it
+    by the grid's resolution only (measured 2.3e-7 V). A vertex gate of (0, 1) missed a peak
+    just inside a step by 4.5e-5 V on one of these draws."""
+    c = mc.Campaign(
+        SHORT_CIRCLE, observers=("seso", "teso"), controllers=("npd", "lpd"),
+        parameters={"m": 0.2, "Iv": 0.2, "p1": 0.2, "p2": 0.1, "L0": 0.05},
+        q0={"x": 0.05, "y": 0.05},
+    )  # fmt: skip
+    r = mc.run(c, runs=10, seed=11, executor="serial")
+    for pair in c.pairs:
+        for i in range(r.runs):
+            ours = r.metric("peak_voltage", *pair)[i]
+            res = r.loop(i, *pair).solve(c.rtol, c.atol, method=c.method, dt_output=5e-5)
+            grid = tracking_indices(res)["peak_voltage"]
+            assert -1e-9 < ours - grid < 1e-6, f"draw {i} {pair}: {ours} V vs grid {grid} V"
+
+
 def test_accuracy_of_the_default_tolerances(serial: mc.CampaignResult) -> None:
     """The default RK45 at rtol 3e-6, atol 1e-7 stays within the 1e-6 the campaigns promise on
     every pair of this (3 s circle) campaign, and its IAE agrees with DOP853 at rtol 1e-9 to
