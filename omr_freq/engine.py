@@ -1065,38 +1065,55 @@ def _actuation(
     return (true_b, b_obs, b_inv, *_tau_maps(true_b, b_obs, b_inv, same, u_limit))
 
 
-def _constant_product(b: Array, c: Array) -> Array | None:
-    """B(theta) C(theta) for cos/sin/const parts, if it does not depend on theta, else None.
+def _theta_free(b: Array, c: Array) -> tuple[Array, NDArray[np.bool_]]:
+    """B_n(theta) C(theta) for cos/sin/const parts b (n, 3, 3, 3) and c (3, 3, 3): the constant
+    part of each product and whether the product is free of theta (to rounding).
 
-    The product is P0 + cos P1 + sin P2 + cos 2theta P3 + sin 2theta P4 exactly; it is constant
-    when P1..P4 vanish (to rounding).
+    The product is P0 + cos P1 + sin P2 + cos 2theta P3 + sin 2theta P4 exactly. Every entry is
+    the same three products added in the same order whatever n, so a campaign's batch has the
+    bits of a single run's.
     """
-    bc, bs, b0 = b
-    cc, cs, c0 = c
-    const = b0 @ c0 + 0.5 * (bc @ cc + bs @ cs)
-    varying = (bc @ c0 + b0 @ cc, bs @ c0 + b0 @ cs, bc @ cc - bs @ cs, bc @ cs + bs @ cc)
-    scale = max(float(np.abs(const).max()), 1e-300)
-    if max(float(np.abs(v).max()) for v in varying) > 1e-13 * scale:
-        return None
-    return const
+    pr = sum(b[:, :, None, :, j, None] * c[None, None, :, None, j, :] for j in range(3))
+    # pr[n, a, q] = part a of B_n @ part q of C, parts ordered cos, sin, const
+    const = pr[:, 2, 2] + 0.5 * (pr[:, 0, 0] + pr[:, 1, 1])
+    varying = np.stack(
+        [pr[:, 0, 2] + pr[:, 2, 0], pr[:, 1, 2] + pr[:, 2, 1], pr[:, 0, 0] - pr[:, 1, 1],
+         pr[:, 0, 1] + pr[:, 1, 0]], axis=1,
+    )  # fmt: skip
+    scale = np.maximum(np.abs(const).max(axis=(1, 2)), 1e-300)
+    return const, np.abs(varying).max(axis=(1, 2, 3)) <= 1e-13 * scale
 
 
 _EYE3 = np.eye(3)
 
 
+def _tau_maps_batch(
+    bp: Array, bo: Array, bci: Array, same: NDArray[np.bool_], u_limit: float | None
+) -> tuple[NDArray[np.int64], Array, Array]:
+    """For plants bp (n, 3, 3, 3) sharing bo and bci: the modes of ix[_I_DIRECT] and the maps
+    Tp = B_plant B_ctrl^-1, To = B_obs B_ctrl^-1 (n, 3, 3) for the kernel (identity unless
+    :data:`_CONSTANT`)."""
+    n = bp.shape[0]
+    modes = np.full(n, _GENERAL if u_limit is not None else _UNCHANGED, dtype=np.int64)
+    tp_all = np.repeat(_EYE3[None], n, axis=0)
+    to_all = tp_all.copy()
+    k = np.flatnonzero(~np.asarray(same, dtype=bool)) if u_limit is None else np.zeros(0, int)
+    if k.size:
+        tp, ok = _theta_free(bp[k], bci)
+        to, ok_o = _theta_free(bo[None], bci)
+        ok &= ok_o[0]  # B(theta) of model.py always gives theta-free maps; GENERAL otherwise
+        modes[k] = np.where(ok, _CONSTANT, _GENERAL)
+        tp_all[k[ok]] = tp[ok]
+        to_all[k[ok]] = to[0]
+    return modes, tp_all, to_all
+
+
 def _tau_maps(
     bp: Array, bo: Array, bci: Array, same: bool, u_limit: float | None
 ) -> tuple[int, Array, Array]:
-    """The mode of ix[_I_DIRECT] and the maps (Tp, To) for the kernel."""
-    if u_limit is not None:
-        return _GENERAL, _EYE3, _EYE3
-    if same:
-        return _UNCHANGED, _EYE3, _EYE3
-    tp = _constant_product(bp, bci)
-    to = _constant_product(bo, bci)
-    if tp is None or to is None:  # pragma: no cover - B(theta) of model.py always gives these
-        return _GENERAL, _EYE3, _EYE3
-    return _CONSTANT, tp, to
+    """:func:`_tau_maps_batch` for one plant."""
+    modes, tp, to = _tau_maps_batch(bp[None], bo, bci, np.array([same]), u_limit)
+    return int(modes[0]), tp[0], to[0]
 
 
 def _edges(reference: object, disturbances: tuple, duration: float) -> tuple[Array, tuple]:

@@ -360,15 +360,7 @@ def _draws(plan: _Plan, seed: int, i: int) -> tuple[Array, Array, Array, int]:
     return factors, plan.q0 + dq0, plan.q_dot0 + dqd0, noise_seed
 
 
-def _actuation(plan: _Plan, plant: engine.PlantModel) -> tuple:
-    """engine._actuation with the nominal matrices computed once per plan, not once per run."""
-    if plan.actuation == "force":
-        return engine._actuation(plan.nominal, plant, "force", plan.u_limit)
-    bp = engine._affine_in_angle(engine.input_matrix, plant)
-    same = plant.p2 == plan.nominal.p2 and plant.L0 == plan.nominal.L0
-    parts = plan.pairs[0].parts
-    bo, bci = parts["Bo"], parts["Bci"]
-    return (bp, bo, bci, *engine._tau_maps(bp, bo, bci, same, plan.u_limit))
+_NO_MAP = np.full((3, 3), np.nan)  # a slot filled after the loop
 
 
 def _run_chunk(plan: _Plan, seed: int, start: int, stop: int) -> dict:
@@ -398,7 +390,14 @@ def _run_chunk(plan: _Plan, seed: int, start: int, stop: int) -> dict:
         varying.append("dpc")
     widths = [plan.pairs[0].parts[name].size for name in varying]
     V = np.empty((n, sum(widths)))
-    direct = np.empty(n, dtype=np.int64)
+    direct = np.full(n, plan.pairs[0].flags[engine._I_DIRECT], dtype=np.int64)
+    # Voltage actuation: the observer and controller keep the nominal B (plan constants) and the
+    # theta-free maps of all the chunk's plants are made in one call after the draws.
+    voltage = plan.channels == CHANNELS and plan.actuation != "force"
+    if voltage:
+        bo, bci = plan.pairs[0].parts["Bo"], plan.pairs[0].parts["Bci"]
+        bps = np.empty((n, 3, 3, 3))
+        same = np.empty(n, dtype=bool)
     for r, i in enumerate(range(start, stop)):
         factors, q0, qd0, noise_seed = _draws(plan, seed, i)
         out["factors"][r], out["q0"][r], out["q_dot0"][r] = factors, q0, qd0
@@ -408,14 +407,24 @@ def _run_chunk(plan: _Plan, seed: int, start: int, stop: int) -> dict:
             **{k: getattr(plan.nominal, k) * f for k, f in zip(plan.names, factors, strict=True)},
         )
         values = list(engine._plant_arrays(plant, plan.channels, plan.coupled))
-        direct[r] = plan.pairs[0].flags[engine._I_DIRECT]
-        if plan.channels == CHANNELS:
-            bp, bo, bci, mode, tp, to = _actuation(plan, plant)
-            values += [bp, bo, bci, tp, to]
+        if voltage:
+            bps[r] = engine._affine_in_angle(engine.input_matrix, plant)
+            same[r] = plant.p2 == plan.nominal.p2 and plant.L0 == plan.nominal.L0
+            values += [bps[r], bo, bci, _NO_MAP, _NO_MAP]  # Tp, To: below, for the whole chunk
+        elif plan.channels == CHANNELS:
+            bp, bo_r, bci_r, mode, tp, to = engine._actuation(
+                plan.nominal, plant, "force", plan.u_limit
+            )
+            values += [bp, bo_r, bci_r, tp, to]
             direct[r] = mode
         if plan.noise is not None:
             values.append(_noise_pieces(plan.noise, noise_seed))
         V[r] = np.concatenate([np.ravel(v) for v in values])
+    if voltage and n:
+        direct[:], tps, tos = engine._tau_maps_batch(bps, bo, bci, same, plan.u_limit)
+        for name, maps in (("Tp", tps), ("To", tos)):
+            col = sum(widths[: varying.index(name)])
+            V[:, col : col + 9] = maps.reshape(n, 9)
     for p, (pair, (ix, P)) in enumerate(zip(plan.pairs, templates, strict=True)):
         IX = np.repeat(ix[None, :], n, axis=0)
         IX[:, engine._I_DIRECT] = direct

@@ -350,7 +350,7 @@ def test_constant_tau_map_equals_general_actuation(name: str) -> None:
     for k, v in ma.items():
         assert v == pytest.approx(mb[k], rel=1e-7, abs=1e-12), k
     bp = engine._affine_in_angle(model.input_matrix, plant)
-    assert engine._constant_product(bp, bp) is None, "B(theta)^2 depends on theta"
+    assert not engine._theta_free(bp[None], bp)[1][0], "B(theta)^2 depends on theta"
 
 
 @pytest.mark.parametrize("method", engine.METHODS)
