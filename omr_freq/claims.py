@@ -53,7 +53,14 @@ class Claim:
     verdict
         ``"holds"``, ``"fails"`` or ``"partly"``.
     explanation
-        What the numbers say, in a sentence or two.
+        Why the verdict is what it is, in one sentence first (more may follow).
+    summary
+        The paper's words in one line, for the report's front table.
+    paper_value
+        The paper's own number or words for the quantity (``"> 60 %"``, ``"1.1194 / 0.2669"``),
+        or ``""`` where the paper gives none.
+    our_value
+        Our headline number with its unit, formatted for the front table (``"66.7 %"``).
     """
 
     id: str
@@ -63,6 +70,9 @@ class Claim:
     threshold: str = ""
     verdict: Verdict = "holds"
     explanation: str = ""
+    summary: str = ""
+    paper_value: str = ""
+    our_value: str = ""
 
     def __post_init__(self) -> None:
         if self.verdict not in VERDICTS:
@@ -85,6 +95,9 @@ class Claim:
             "threshold": self.threshold,
             "verdict": self.verdict,
             "explanation": self.explanation,
+            "summary": self.summary,
+            "paper_value": self.paper_value,
+            "our_value": self.our_value,
         }
 
 

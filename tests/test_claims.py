@@ -43,6 +43,9 @@ def test_every_claim_well_formed(ledger):
             "threshold",
             "verdict",
             "explanation",
+            "summary",
+            "paper_value",
+            "our_value",
         }, f"{c.id}: JSON keys {sorted(d)}"
 
 

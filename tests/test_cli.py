@@ -14,6 +14,7 @@ def test_claims_json_contract(capsys):
     data = json.loads(capsys.readouterr().out)
     assert list(data) == ["claims"]
     keys = {"id", "source", "statement", "measured", "threshold", "verdict", "explanation"}
+    keys |= {"summary", "paper_value", "our_value"}  # the front table's fields, added later
     for c in data["claims"]:
         assert set(c) == keys, f"claim {c.get('id')}: keys {sorted(c)}"
         assert all(isinstance(v, float) for v in c["measured"].values()), c["id"]
