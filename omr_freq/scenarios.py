@@ -137,6 +137,10 @@ class Sine:
         """amplitude omega cos(omega t + phase)."""
         return self.amplitude * self.omega * np.cos(self.omega * np.asarray(t) + self.phase)
 
+    def smooth_part(self) -> tuple[float, float, float, float, float]:
+        """(offset, slope, amplitude, omega, phase) of the compiled disturbance table."""
+        return (self.offset, 0.0, self.amplitude, self.omega, self.phase)
+
 
 @dataclass(frozen=True)
 class Ramp:
@@ -156,6 +160,10 @@ class Ramp:
     def derivative(self, t: float | Array, piece_time: float | None = None) -> float | Array:
         """The slope."""
         return self.slope * np.ones(np.shape(t))
+
+    def smooth_part(self) -> tuple[float, float, float, float, float]:
+        """(offset, slope, amplitude, omega, phase) of the compiled disturbance table."""
+        return (self.offset, self.slope, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -274,6 +282,14 @@ class CircleReference:
             np.array([-R * w * s, R * w * c, wt + zero]),
             np.array([-R * w * w * c, -R * w * w * s, zero]),
         )
+
+    def table(self, edges: Array) -> Array:
+        """Rows [a, b, t_k, c, s, w] per segment and channel of the compiled reference table."""
+        tab = np.zeros((len(edges) - 1, 3, 6))
+        tab[:, 0, 3], tab[:, 0, 5] = self.radius, self.omega
+        tab[:, 1, 4], tab[:, 1, 5] = self.radius, self.omega
+        tab[:, 2, 1] = self.omega_theta
+        return tab
 
 
 @dataclass(frozen=True)

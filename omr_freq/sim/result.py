@@ -1,0 +1,275 @@
+"""One result type for every loop and backend: :class:`SimulationResult`.
+
+Arrays are read-only, one row per output time and one column per channel. A sampled-data run has
+one row per sample instant and carries the measured signals too. Every run keeps the loop and
+the options that produced it, and converts to python-control's ``TimeResponseData`` and to pandas.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ParameterError, check_choice
+
+if TYPE_CHECKING:
+    import control as ct
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+    from .spec import Loop, SolveOptions
+
+__all__ = ["PER_CHANNEL", "SimulationResult"]
+
+Array = NDArray[np.float64]
+
+#: The per-channel signals, ``(N, n_ch)`` each.
+PER_CHANNEL: tuple[str, ...] = (
+    "q", "q_dot", "q_ddot", "qd", "qd_dot", "qd_ddot", "e", "e_dot", "F", "F_dot", "F_hat", "tau",
+    "Kp", "Kd",
+)  # fmt: skip
+#: The sampled-data loop's own signals (None for a continuous run).
+SAMPLED: tuple[str, ...] = ("q_measured", "q_dot_measured", "y", "F_lumped", "tau_observer")
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """One closed-loop run.
+
+    Attributes
+    ----------
+    t
+        Times in s, non-decreasing (continuous: each breakpoint twice, as left and right limit;
+        sampled: the sample instants k Ts).
+    channels
+        ``("x", "y", "theta")`` for the robot, one channel for a channel loop.
+    q, q_dot, q_ddot
+        Posture, velocity, acceleration (m, rad; per s; per s^2); ``q_ddot`` None for a sampled
+        run.
+    qd, qd_dot, qd_ddot
+        Reference and its derivatives.
+    e, e_dot
+        Tracking error q - qd and its derivative (``e_dot`` None for a sampled run).
+    F, F_dot
+        True total disturbance (C(theta') q' + d, wheel friction included) and its time derivative
+        (friction left out; None for a sampled run).
+    F_hat
+        The observer's estimate F^.
+    tau
+        Commanded generalized force (N, N, N m).
+    u
+        Wheel voltages in V ``(N, 3)`` (the applied ones for a sampled run), or None (channel).
+    Kp, Kd
+        Controller gains in use.
+    z
+        Observer states (continuous realization, or the discrete one before each update).
+    loop, options, backend
+        What ran, how, and on which backend.
+    breakpoints
+        Segment boundaries in (0, T).
+    n_evaluations
+        Right-hand-side evaluations.
+    q_measured, q_dot_measured, y, F_lumped, tau_observer, u_commanded, saturated
+        Sampled runs only: the measured posture and velocity, the observer's measurement, what a
+        perfect observer with the nominal model would estimate (tau_observer - M q''), the force
+        the observer was told, the commanded (unclipped) voltages and where they were clipped.
+    discrete_observers
+        Sampled runs: the discrete observer of each channel.
+    """
+
+    t: Array
+    channels: tuple[str, ...]
+    q: Array
+    q_dot: Array
+    q_ddot: Array | None
+    qd: Array
+    qd_dot: Array
+    qd_ddot: Array
+    e: Array
+    e_dot: Array | None
+    F: Array
+    F_dot: Array | None
+    F_hat: Array
+    tau: Array
+    u: Array | None
+    Kp: Array
+    Kd: Array
+    z: Array
+    loop: Loop | None = field(default=None, repr=False)
+    options: SolveOptions | None = field(default=None, repr=False)
+    backend: str = "numba"
+    breakpoints: tuple[float, ...] = ()
+    label: str = ""
+    n_evaluations: int = 0
+    q_measured: Array | None = field(default=None, repr=False)
+    q_dot_measured: Array | None = field(default=None, repr=False)
+    y: Array | None = field(default=None, repr=False)
+    F_lumped: Array | None = field(default=None, repr=False)
+    tau_observer: Array | None = field(default=None, repr=False)
+    u_commanded: Array | None = field(default=None, repr=False)
+    saturated: NDArray[np.bool_] | None = field(default=None, repr=False)
+    discrete_observers: tuple = field(default=(), repr=False)
+
+    def __post_init__(self) -> None:
+        n, nc = self.t.shape[0], len(self.channels)
+        for name in (*PER_CHANNEL, *SAMPLED):
+            a = getattr(self, name)
+            if a is not None and a.shape != (n, nc):
+                raise ParameterError(f"`{name}` must have shape {(n, nc)}, got {a.shape}")
+        if self.u is not None and self.u.shape != (n, 3):
+            raise ParameterError(f"`u` must have shape {(n, 3)}, got {self.u.shape}")
+        if np.any(np.diff(self.t) < 0):
+            raise ParameterError("`t` must be non-decreasing")
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.ndarray):
+                v.setflags(write=False)
+
+    def __repr__(self) -> str:
+        what = "sampled" if self.is_sampled else "continuous"
+        obs = self.observer.name if self.observer is not None else "?"
+        ctrl = self.controller.name if self.controller is not None else "?"
+        return (
+            f"<SimulationResult {self.label or 'run'}: {obs}+{ctrl}, {what}, {self.backend}, "
+            f"{self.t.size} points over {self.duration:g} s, channels {', '.join(self.channels)}>"
+        )
+
+    # --- what ran --------------------------------------------------------------------------
+
+    @property
+    def observer(self) -> Any:
+        """The observer of the loop."""
+        return None if self.loop is None else self.loop.observer
+
+    @property
+    def controller(self) -> Any:
+        """The controller of the loop."""
+        return None if self.loop is None else self.loop.controller
+
+    @property
+    def is_sampled(self) -> bool:
+        """True for a sampled-data run."""
+        return self.loop is not None and self.loop.sampling is not None
+
+    @property
+    def is_robot(self) -> bool:
+        """True for the three-channel robot."""
+        return len(self.channels) == 3
+
+    @property
+    def duration(self) -> float:
+        """Final time in s."""
+        return float(self.t[-1])
+
+    @property
+    def e_f(self) -> Array:
+        """Disturbance estimation error e_f = F^ - F (N or N m), ``(N, n_ch)``."""
+        return self.F_hat - self.F
+
+    @property
+    def saturation_fraction(self) -> Array:
+        """Sampled runs: the fraction of control intervals in which each wheel was clipped."""
+        if self.saturated is None:
+            return np.zeros(3)
+        return self.saturated[:-1].mean(axis=0)
+
+    def index(self, channel: str) -> int:
+        """Column of ``channel`` in the arrays."""
+        check_choice("channel", channel, self.channels)
+        return self.channels.index(channel)
+
+    @property
+    def x_tilde(self) -> Array:
+        """Estimation errors of the paper's observer states, ``(order, N, n_ch)`` (continuous).
+
+        TESO: (q - x^01, q' - x^02, -F/M - x^03); RESO, SESO: (q' - x^1, -F/M - x^2).
+        """
+        if self.is_sampled:
+            raise ParameterError("`x_tilde` is defined for the continuous realization only")
+        err = self.observer.estimation_errors(self.z.T, self.q.T, self.q_dot.T, self.F.T)
+        return np.transpose(err, (0, 2, 1))
+
+    # --- indices ---------------------------------------------------------------------------
+
+    def tracking_indices(
+        self, t_from: float = 0.0, t_to: float | None = None, *, measured: bool = False
+    ) -> dict[str, float]:
+        """The paper's indices (:func:`omr_freq.metrics.tracking_indices`) on the output grid.
+
+        ``measured`` (sampled runs): use the measured error q_m - qd instead of the true one.
+        """
+        from .. import metrics
+
+        source = self
+        if measured:
+            if self.q_measured is None:
+                raise ParameterError("`measured` needs a sampled run (it has measured signals)")
+            source = _MeasuredView(self)
+        out = metrics.tracking_indices(source, t_from, t_to)  # type: ignore[arg-type]
+        if self.is_sampled and self.is_robot:
+            out["saturation_fraction_max"] = float(self.saturation_fraction.max())
+        return out
+
+    def estimation_indices(self, channel: str = "x", band: float | None = None) -> dict[str, float]:
+        """:func:`omr_freq.metrics.estimation_indices` of F^ - F."""
+        from .. import metrics
+
+        check_choice("channel", channel, self.channels)
+        return metrics.estimation_indices(self, channel, band)  # type: ignore[arg-type]
+
+    # --- other faces -----------------------------------------------------------------------
+
+    def signals(self) -> dict[str, Array]:
+        """Every recorded signal by name, one column per channel (``name_channel``)."""
+        out: dict[str, Array] = {}
+        for name in (*PER_CHANNEL, *SAMPLED):
+            a = getattr(self, name)
+            if a is not None:
+                for j, c in enumerate(self.channels):
+                    out[f"{name}_{c}"] = a[:, j]
+        if self.u is not None:
+            for i in range(3):
+                out[f"u_{i + 1}"] = self.u[:, i]
+        return out
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The signals as a DataFrame indexed by time ``t`` (s)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.signals(), index=pd.Index(self.t, name="t"))
+
+    def to_control(self) -> ct.TimeResponseData:
+        """The run as python-control's ``TimeResponseData`` (outputs: every signal; states: q, q'
+        and the observer's)."""
+        import control as ct
+
+        sig = self.signals()
+        names = list(sig)
+        states = np.vstack([self.q.T, self.q_dot.T, self.z.T])
+        labels = [f"q_{c}" for c in self.channels] + [f"q_dot_{c}" for c in self.channels]
+        labels += [f"z{i}" for i in range(self.z.shape[1])]
+        return ct.TimeResponseData(
+            self.t, np.vstack([sig[k] for k in names]), states, None, output_labels=names,
+            state_labels=labels, title=repr(self),
+        )  # fmt: skip
+
+    def plot(self, channel: str | None = None) -> Figure:
+        """Tracking error, disturbance and estimate, gains and input (a matplotlib Figure)."""
+        from ..figures import simulation_overview
+
+        return simulation_overview(self, channel)
+
+
+@dataclass(frozen=True)
+class _MeasuredView:
+    """A run seen through its measured error q_m - qd (what an experiment's indices see)."""
+
+    run: SimulationResult
+
+    def __getattr__(self, name: str) -> Any:
+        if name == "e":
+            return self.run.q_measured - self.run.qd
+        return getattr(self.run, name)

@@ -1,0 +1,132 @@
+"""The sampled-data loop's own blocks: the bank of discrete observers, the velocity filter, the
+sensor noise and the initial discrete states (see :func:`omr_freq.sim.pack.pack`)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import layout as L
+from ..discrete import discrete_observer
+from ..errors import ParameterError
+from ..lti import observer_ss
+from ..models.block_kernels import ACT_SIZE, obs_stride
+from ..symbolic import derive
+from .loop_kernels import SAMP_SIZE
+from .pack import (
+    Packed,
+    build_header,
+    signals_of,
+    actuation_block,
+    controller_block,
+    disturbance_table,
+    edges_of,
+    plant_block,
+    reference_table,
+)
+from .spec import Loop
+
+__all__ = ["pack_sampled"]
+
+Array = NDArray[np.float64]
+
+
+def _initial_discrete_state(loop: Loop, parts: tuple, y0: Array) -> Array:
+    """Each channel's discrete observer state at sample 0 (its estimates, as the continuous
+    observer's, from the first measurement)."""
+    obs = loop.observer
+    s = loop.sampling
+    est = obs.initial_estimates()
+    z_cont = obs.initial_state(y0).reshape(len(obs.channels), obs.order)
+    m_idx = derive(obs.name).spec.measured_index
+    z0 = []
+    for j, part in enumerate(parts):
+        A = np.asarray(part.sys.A, dtype=float)
+        if s.design in ("zoh", "euler"):
+            z = z_cont[j]  # the continuous realization's coordinates
+        elif s.design == "tustin":
+            # Tustin's state w relates to z by z = (I - A_c Ts/2)^-1 (w + B_c u Ts/2); tau(0) = 0.
+            cs = observer_ss(obs.name, obs.wo, obs.params, obs.channels[j])
+            Ac, Bc = np.asarray(cs.A, dtype=float), np.asarray(cs.B, dtype=float)
+            z = (np.eye(Ac.shape[0]) - Ac * s.Ts / 2) @ z_cont[j] - Bc[:, 0] * y0[j] * s.Ts / 2
+        else:
+            # Direct designs: the prediction starts at the initial estimates; SESO's memory of
+            # the measured error starts at the initial one, so F^[0] = F_hat0 as in continuous time.
+            z = est[:, j].copy()
+            if A.shape[0] > est.shape[0]:
+                z = np.append(z, y0[j] - est[m_idx, j])
+        z0.append(np.asarray(z, dtype=float))
+    return np.concatenate(z0)
+
+
+def _bank_block(loop: Loop, parts: tuple) -> tuple[Array, int]:
+    """The discrete observers in the observer block's layout (no estimate maps), and their order."""
+    rd = int(np.asarray(parts[0].sys.A).shape[0])
+    out = []
+    for j, part in enumerate(parts):
+        A, B, C, D = (np.asarray(m, dtype=float) for m in (part.sys.A, part.sys.B, part.sys.C,
+                                                          part.sys.D))  # fmt: skip
+        out.append(np.concatenate([
+            A.ravel(), B[:, 0], B[:, 1], C[0], [D[0, 0], D[0, 1], loop.observer.M[j]],
+            np.zeros(2 * (rd + 1)),
+        ]))  # fmt: skip
+        assert out[-1].size == obs_stride(rd)
+    return np.concatenate(out), rd
+
+
+def pack_sampled(loop: Loop) -> Packed:
+    """The sampled-data loop as kernel arrays, with its noise and initial discrete states."""
+    s = loop.sampling
+    if loop.pd_on == "estimated":
+        raise ParameterError(
+            "`pd_on` = 'estimated' runs in the continuous loop; the sampled loop's discrete "
+            "observers do not expose their estimates yet"
+        )
+    obs = loop.observer
+    nc = len(obs.channels)
+    N = loop.n_samples
+    edges = edges_of(loop)
+    noise = s.sensors.draw(N + 1, obs.channels, s.seed)
+    x0 = np.concatenate([loop.q0, loop.q_dot0])
+    q_m0 = x0[:nc] + noise.n_q[0]
+    filtered = s.sensors.velocity == "filtered"
+    samp = np.zeros(SAMP_SIZE)
+    samp[0] = s.Ts
+    xf0 = np.zeros(2 * nc)
+    if filtered:
+        Af, Bf, Cf, Df = s.sensors.filter_matrices(s.Ts)
+        samp[1:5], samp[5:7], samp[7:9], samp[9] = Af.ravel(), Bf, Cf, Df
+        # The differentiator starts at rest on q_m[0].
+        xf = np.linalg.solve(np.eye(2) - Af, Bf)[:, None] * q_m0[None, :]  # (2, nc)
+        xf0 = np.ascontiguousarray(xf.T).ravel()
+        v_m0 = Cf @ xf + Df * q_m0
+    else:
+        v_m0 = x0[nc:] + noise.n_v[0]
+    parts = tuple(
+        discrete_observer(obs.name, obs.wo, s.Ts, s.design, obs.params, c) for c in obs.channels
+    )
+    bank, rd = _bank_block(loop, parts)
+    z0 = _initial_discrete_state(loop, parts, q_m0 if obs.measured_label == "q" else v_m0)
+    dsm, dpc = disturbance_table(signals_of(loop), edges)
+    ctrl, kind, shared = controller_block(loop.controller)
+    # The controller always sends voltages through its nominal B(theta)^-1; the robot turns them
+    # into forces through its own B(theta).
+    voltage = loop.replace(actuation="voltage")
+    act, _ = actuation_block(voltage) if loop.is_robot else (np.zeros(ACT_SIZE), L.ACT_EXACT)
+    blocks = {
+        "REF": reference_table(loop.reference, edges, nc),
+        "DIST": np.concatenate([dsm.ravel(), dpc.ravel()]), "PLANT": plant_block(loop),
+        "OBS": bank, "CTRL": ctrl, "ACT": act, "SAMP": samp,
+    }  # fmt: skip
+    acts = loop.actuators
+    flags = {
+        "H_MODE": L.MODE_SAMPLED, "H_CTRL": kind, "H_SHARED": shared, "H_ACT": L.ACT_GENERAL,
+        "H_DELAY": acts.delay_samples, "H_OBS_APPLIED": int(acts.observer_input == "applied"),
+        "H_VFILT": int(filtered), "H_ALG": int(s.algebraic == "delay"), "H_NSAMP": N,
+        "H_RD": rd,
+    }  # fmt: skip
+    ix, P = build_header(loop, edges.size - 1, rd, blocks, flags)
+    return Packed(
+        ix=ix, P=P, edges=edges, x0=x0, z0=z0, xf0=xf0, noise_q=noise.n_q, noise_v=noise.n_v,
+        discrete_observers=parts,
+    )  # fmt: skip
