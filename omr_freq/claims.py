@@ -25,7 +25,7 @@ from .claims_time import TIME_DOMAIN_CLAIM_IDS, TIME_DOMAIN_CLAIMS
 from .errors import ParameterError
 from .frequency import FrequencyComparison, compare, default_omega
 from .lti import disturbance_tf, error_ss
-from .params import OBSERVERS, check_wo
+from .params import OBSERVERS, RobotParams, check_wo
 from .symbolic import SYMBOLS, derive
 
 __all__ = ["CLAIM_IDS", "VERDICTS", "Claim", "evaluate_claim", "evaluate_claims"]
@@ -242,6 +242,95 @@ def _disturbance_tfs(wo: float) -> Claim:
     )
 
 
+def _text(expr: sp.Expr) -> str:
+    """A short plain-text form of a derived expression (``-M wo``)."""
+    return sp.sstr(expr).replace("omega_o", "wo").replace("*", " ")
+
+
+def _realization_difference() -> tuple[bool, bool, bool]:
+    """SESO's realization against RESO's: A equal, B equal, and F^_SESO - F^_RESO equal to
+    SESO's feed-through D_y times the velocity innovation y - x^1 (all derived)."""
+    seso, reso = derive("seso").realization_wo, derive("reso").realization_wo
+    same_a = sp.simplify(seso.A - reso.A) == sp.zeros(*seso.A.shape)
+    same_b = sp.simplify(seso.B - reso.B) == sp.zeros(*seso.B.shape)
+    z = sp.Matrix(seso.states)
+    y = SYMBOLS["y"]
+    extra = ((seso.C - reso.C) * z)[0] + (seso.D - reso.D)[0, 0] * y
+    innovation = seso.D[0, 0] * (y - seso.states[0])
+    return bool(same_a), bool(same_b), sp.expand(extra - innovation) == 0
+
+
+def _lower_gains(wo: float) -> Claim:
+    s, w, M = SYMBOLS["s"], SYMBOLS["wo"], SYMBOLS["M"]
+    m_x = RobotParams().M_channel("x")
+    measured: dict[str, float] = {}
+    for n in OBSERVERS:
+        spec = derive(n).spec
+        for g, v in zip(spec.gains, spec.bandwidth_gains, strict=True):
+            measured[f"gain_{str(g).removeprefix('beta_')}_{n}"] = float(v.subs(w, wo))
+    same_a, same_b, innovation = _realization_difference()
+    subs = {w: wo, M: m_x}
+    d_seso = derive("seso").realization_wo.D[0, 0]
+    measured["realization_A_equals_reso"] = 1.0 if same_a else 0.0
+    measured["realization_B_equals_reso"] = 1.0 if same_b else 0.0
+    measured["extra_output_is_feedthrough"] = 1.0 if innovation else 0.0
+    measured["feedthrough_seso_N_s_per_m"] = float(d_seso.subs(subs))
+    for n in OBSERVERS:
+        d = derive(n)
+        g_meas, g_pos = d.measurement_tf_wo, d.position_noise_tf_wo
+        measured[f"hf_noise_gain_{n}"] = float(abs(sp.limit(g_meas, s, sp.oo).subs(subs)))
+        at = 1j * 10 * wo
+        measured[f"noise_gain_10wo_{n}"] = abs(complex(g_meas.subs(subs).subs(s, at)))
+        measured[f"position_noise_gain_10wo_{n}"] = abs(complex(g_pos.subs(subs).subs(s, at)))
+    m = measured
+    coeff_lower = m["gain_21_seso"] < m["gain_01_teso"] and max(
+        m["gain_21_seso"], m["gain_22_seso"]
+    ) < min(m["gain_02_teso"], m["gain_03_teso"])
+    holds = m["hf_noise_gain_seso"] < m["hf_noise_gain_teso"]
+    why = (
+        "Holds: SESO's measurement-to-F^ gain at high frequency is below TESO's."
+        if holds
+        else f"Fails in the reading that makes low gains a merit: SESO's gain from the measured "
+        f"velocity to F^ tends to M wo = {m['hf_noise_gain_seso']:.0f} N s/m at high frequency "
+        f"(a direct feed-through) where TESO's and RESO's roll off to "
+        f"{m['hf_noise_gain_teso']:g} and {m['hf_noise_gain_reso']:g}, so SESO's is the highest "
+        "noise gain, not the lowest."
+    )
+    return Claim(
+        id="remark1-lower-gains",
+        source="Remark 1, Sec. 4.2.1, Sec. 6 (conclusions)",
+        statement="SESO's gains are significantly lower than TESO's: its faster response, "
+        "convergence and accuracy are achieved with much lower gains.",
+        summary="SESO gets its speed with much lower gains than TESO.",
+        paper_value="b21 = b22 = wo vs 3 wo, 3 wo^2, wo^3",
+        our_value=f"HF noise gain {m['hf_noise_gain_seso']:.0f} N s/m (SESO) vs "
+        f"{m['hf_noise_gain_teso']:g} (TESO)",
+        measured=measured,
+        threshold="reading used: a gain is what the measurement is amplified by on its way to "
+        "F^, the reason high observer gains are a cost (noise, peaking); 'lower gains' holds if "
+        "SESO's high-frequency gain lim |F^/y| (w -> inf, from the derived measured-signal "
+        "transfer functions) is below TESO's. Reported beside it: the gain coefficients at wo "
+        "(the literal reading; coefficients of different units are not comparable one to one), "
+        "SESO's realization against RESO's (derived), |F^/y| at 10 wo per observer's own sensor "
+        "and, for one sensor, position noise with the velocity formed as s q",
+        verdict="holds" if holds else "fails",
+        explanation=why
+        + f" The literal coefficients are {'lower' if coeff_lower else 'not all lower'} at "
+        f"wo = {wo:g} rad/s (SESO {m['gain_21_seso']:g}, {m['gain_22_seso']:g} in 1/s against "
+        f"TESO {m['gain_01_teso']:g} 1/s, {m['gain_02_teso']:g} 1/s^2, {m['gain_03_teso']:g} "
+        "1/s^3; only b21 against b01 share a unit, and wo^3 < wo below 1 rad/s). Realized from "
+        "the measured velocity, SESO has RESO's state matrices "
+        f"({'equal A and B' if same_a and same_b else 'A or B differ'}: gains 2 wo, wo^2), and "
+        f"its F^ is RESO's plus the direct feed-through {_text(d_seso)} (y - x^1) "
+        f"({'derived' if innovation else 'not confirmed by the derivation'}). At 10 wo, "
+        f"|F^/y| = {m['noise_gain_10wo_teso']:.0f} N/m (TESO, y = q), "
+        f"{m['noise_gain_10wo_reso']:.0f} and {m['noise_gain_10wo_seso']:.0f} N s/m (RESO, SESO, "
+        f"y = q'); with the velocity formed from position, {m['position_noise_gain_10wo_teso']:.0f}"
+        f", {m['position_noise_gain_10wo_reso']:.0f} and "
+        f"{m['position_noise_gain_10wo_seso']:.0f} N/m.",
+    )
+
+
 FrequencyEvaluator = Callable[[float], Claim]
 _FREQUENCY_CLAIMS: dict[str, FrequencyEvaluator] = {
     "fig5-lowest-hf-attenuation": _hf_attenuation,
@@ -249,6 +338,7 @@ _FREQUENCY_CLAIMS: dict[str, FrequencyEvaluator] = {
     "bandwidth-ordering": _bandwidth_ordering,
     "eq15-seso-poles": _seso_poles,
     "eq33-36-disturbance-tfs": _disturbance_tfs,
+    "remark1-lower-gains": _lower_gains,
 }
 
 #: Every claim id the ledger knows, in ledger order: frequency domain, time domain, noise.

@@ -18,6 +18,8 @@ right limit); the zero-width interval contributes nothing, so a jump of e' is ne
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,9 +29,12 @@ from .params import CHANNELS, Channel
 from .simulate import SimulationResult
 
 __all__ = [
+    "CornerResponse",
+    "corner_responses",
     "estimation_indices",
     "integral_abs",
     "peak",
+    "piece_index",
     "rms",
     "settling_time",
     "tracking_indices",
@@ -74,6 +79,30 @@ def integral_abs(t: ArrayLike, x: ArrayLike) -> float | Array:
     piece = np.where(same, 0.5 * (np.abs(a) + np.abs(b)), crossing)
     out = np.sum(piece * dt, axis=0)
     return float(out) if np.ndim(out) == 0 else out
+
+
+def piece_index(t: ArrayLike, breakpoints: ArrayLike) -> NDArray[np.intp]:
+    """The piece each sample belongs to, between the breakpoints of a run (0 before the first).
+
+    The output grid holds each breakpoint twice: the first copy is the left limit and closes the
+    piece before, the second is the right limit and opens the next one. So a jump of the reference
+    at a breakpoint (the square's corners) is never seen by the piece it ends.
+
+    Parameters
+    ----------
+    t
+        Non-decreasing sample times in s, each breakpoint present twice.
+    breakpoints
+        Increasing breakpoint times in s.
+    """
+    t = np.asarray(t, dtype=float)
+    bps = np.asarray(breakpoints, dtype=float)
+    if t.ndim != 1 or bps.ndim != 1 or np.any(np.diff(bps) <= 0):
+        raise ParameterError("`t` and `breakpoints` must be 1-D, `breakpoints` increasing")
+    piece = np.searchsorted(bps, t, side="left")
+    second = np.zeros(t.shape, dtype=bool)
+    second[1:] = (t[1:] == t[:-1]) & np.isin(t[1:], bps)
+    return piece + second
 
 
 def rms(t: ArrayLike, x: ArrayLike) -> float | Array:
@@ -204,3 +233,66 @@ def estimation_indices(
         "band": float(band),
         "initial_estimation_error": float(ef[0]),
     }
+
+
+@dataclass(frozen=True)
+class CornerResponse:
+    """The tracking error of one channel after one jump of the reference velocity.
+
+    Attributes
+    ----------
+    t
+        Time of the jump in s (0 for the start from the initial velocity).
+    channel
+        The channel.
+    jump
+        qd'_j(t+) - qd'_j(t-) (m/s or rad/s; at t = 0, qd'_j(0) - q'_j(0)).
+    overshoot
+        max |e_j| over the piece that follows (m or rad).
+    settling_time
+        Time after ``t`` from which |e_j| stays within the band to the end of the piece, in s
+        (0 if it never leaves it, ``inf`` if it is outside at the end of the piece).
+    """
+
+    t: float
+    channel: Channel
+    jump: float
+    overshoot: float
+    settling_time: float
+
+
+def corner_responses(
+    result: SimulationResult, bands: Mapping[str, float]
+) -> tuple[CornerResponse, ...]:
+    """Overshoot and settling after each jump of the reference velocity, per channel.
+
+    The pieces are those of :func:`piece_index` (a jump at a breakpoint opens the piece after it);
+    t = 0 counts as a jump when qd'(0) differs from the initial velocity q'(0). Channels whose
+    reference velocity does not jump (by more than 1e-12 of the largest jump) are left out.
+
+    Parameters
+    ----------
+    result
+        The run.
+    bands
+        Settling band per channel name (m or rad), every channel of the run.
+    """
+    missing = [c for c in result.channels if c not in bands]
+    if missing:
+        raise ParameterError(f"`bands` lacks the channels {missing}; give one band per channel")
+    piece = piece_index(result.t, result.breakpoints)
+    starts = np.flatnonzero(np.diff(piece, prepend=-1))
+    ends = [*starts[1:], result.t.size]
+    before = [result.q_dot[0], *(result.qd_dot[i - 1] for i in starts[1:])]
+    jumps = np.array([result.qd_dot[i] - b for i, b in zip(starts, before, strict=True)])
+    scale = float(np.abs(jumps).max())
+    out = []
+    for i0, i1, jump in zip(starts, ends, jumps, strict=True):
+        t, e = result.t[i0:i1], result.e[i0:i1]
+        for j, c in enumerate(result.channels):
+            if abs(jump[j]) <= 1e-12 * scale or t.size < 2:
+                continue
+            ts = settling_time(t, e[:, j], check_positive(f"bands[{c!r}]", bands[c]))
+            out.append(CornerResponse(float(t[0]), c, float(jump[j]),
+                                      float(np.abs(e[:, j]).max()), ts - float(t[0])))  # fmt: skip
+    return tuple(out)

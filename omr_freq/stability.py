@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from .controllers import LPD, NPD
 from .errors import ParameterError, check_positive
-from .metrics import integral_abs
+from .metrics import integral_abs, piece_index
 from .scenarios import Ramp, Scenario, run, run_scenario, scenario
 from .simulate import SimulationResult
 
@@ -165,6 +165,8 @@ class BoundCheck:
 
 
 def _windows(result: SimulationResult, t_transient: float, restart_at_corners: bool):
+    """Observation windows ``(a, b)``: from ``t_transient`` after t = 0 (and, when restarting,
+    after each breakpoint) to the end of that piece."""
     edges = [0.0]
     if restart_at_corners:
         edges += [b for b in result.breakpoints]
@@ -178,11 +180,23 @@ def _windows(result: SimulationResult, t_transient: float, restart_at_corners: b
     return tuple(wins)
 
 
-def _sup(result: SimulationResult, values: Array, windows) -> Array:
+def _window_mask(result: SimulationResult, windows, by_piece: bool) -> NDArray[np.bool_]:
+    """Samples inside the windows. With ``by_piece`` a window holds only samples of the piece it
+    starts in: the right limit at a breakpoint (after the reference's jump) opens the next piece
+    and never enters the window that ends there."""
+    piece = piece_index(result.t, result.breakpoints) if by_piece else None
+    bps = np.asarray(result.breakpoints, dtype=float)
     mask = np.zeros(result.t.shape, dtype=bool)
     for a, b in windows:
-        mask |= (result.t >= a) & (result.t <= b)
-    return np.abs(values[mask]).max(axis=0)
+        inside = (result.t >= a) & (result.t <= b)
+        if piece is not None:
+            inside &= piece == int(np.searchsorted(bps, a, side="right"))
+        mask |= inside
+    return mask
+
+
+def _sup(result: SimulationResult, values: Array, windows, by_piece: bool = False) -> Array:
+    return np.abs(values[_window_mask(result, windows, by_piece)]).max(axis=0)
 
 
 def _case(result: SimulationResult) -> str:
@@ -369,13 +383,29 @@ def derived_closed_loop_bound(
 
 
 def check_theorem2(
-    result: SimulationResult, t_transient: float = 5.0
+    result: SimulationResult, t_transient: float = 5.0, f_h_from: float = 0.0
 ) -> tuple[BoundCheck, BoundCheck]:
     """Theorem 2 as printed, and the derived bound, on a SESO run.
 
-    The observation windows start ``t_transient`` after t = 0 and after each breakpoint of the run
-    (the square's corners re-inject error through the jump of qd', which the theorem, assuming a
-    smooth reference, does not cover).
+    The rule of the observation windows: each starts ``t_transient`` after t = 0 and after each
+    breakpoint of the run (the square's corners re-inject error through the jump of qd', which
+    the theorem, assuming a smooth reference, does not cover) and ends at the next breakpoint,
+    whose left limit it holds; the right limit there (e' after the jump) belongs to the next
+    piece, inside its transient, so no window holds a sample after a jump of the reference.
+    Restarting the theorem at each piece, E_max(0) is the largest max_i |E_i| at the start of
+    any piece (t = 0 and the right limits after the jumps): the generous reading, so a ratio
+    above 1 is a counterexample for every piece.
+
+    Parameters
+    ----------
+    result
+        A SESO run with an LPD or NPD controller.
+    t_transient
+        Length in s of the transient excluded at the start of each piece.
+    f_h_from
+        f_h = sup |F'| over t >= ``f_h_from`` (default 0: the whole run, as the theorem states
+        it; a later time gives the steady-state f_h, with ``t_transient`` chosen so that what E
+        remembers of the earlier F' has decayed).
 
     Returns
     -------
@@ -387,20 +417,21 @@ def check_theorem2(
         raise ParameterError(f"Theorem 2 is about SESO, the run used {obs.name!r}")
     if not isinstance(ctrl, LPD | NPD):
         raise ParameterError(f"Theorem 2 needs an LPD or NPD controller, got {ctrl!r}")
+    if not 0.0 <= f_h_from < result.duration:
+        raise ParameterError(f"`f_h_from` must lie in [0, {result.duration}) s, got {f_h_from!r}")
     wins = _windows(result, t_transient, restart_at_corners=True)
-    f_h = measured_f_h(result)
+    f_h = measured_f_h(result, f_h_from)
     _, s2 = theorem1_sigma(f_h, obs.wo, obs.M)
-    E0_max = float(max(np.abs(result.e[0]).max(), np.abs(result.e_dot[0]).max()))
-    obs_pos, obs_vel = _sup(result, result.e, wins), _sup(result, result.e_dot, wins)
+    starts = np.flatnonzero(np.diff(piece_index(result.t, result.breakpoints), prepend=-1))
+    E0_max = float(max(np.abs(result.e[starts]).max(), np.abs(result.e_dot[starts]).max()))
+    obs_pos = _sup(result, result.e, wins, by_piece=True)
+    obs_vel = _sup(result, result.e_dot, wins, by_piece=True)
     names = tuple(f"e_{c}" for c in result.channels) + tuple(f"e'_{c}" for c in result.channels)
     details: list[tuple[str, float]] = [("E_max(0)", E0_max)]
+    details += [(f"f_h_{c}", float(v)) for c, v in zip(result.channels, f_h, strict=True)]
     details += [(f"lambda_{c}", float(v)) for c, v in zip(result.channels, s2, strict=True)]
     if isinstance(ctrl, NPD):
         pos, vel = theorem2_rho(s2, E0_max, ctrl)
-        printed = BoundCheck(
-            "theorem2", _case(result), names, (*pos, *vel), (*obs_pos, *obs_vel), wins,
-            tuple(details),
-        )  # fmt: skip
     else:
         # Theorem 2 is stated for the NPD; for the LPD it reads with kp_min = kp_max = Kp,
         # kd_min = kd_max = Kd and wc = sqrt(Kp) (the LPD's bandwidth).
@@ -411,11 +442,11 @@ def check_theorem2(
         lmax = float(s2.max())
         pos = E0_max / wc6 + s2 / kp_max + lmax * (kd + 1) / (kp_max * wc6)
         vel = np.full_like(s2, E0_max / wc6 + lmax / wc6)
-        printed = BoundCheck(
-            "theorem2", _case(result), names, (*pos, *vel), (*obs_pos, *obs_vel), wins,
-            tuple(details),
-        )  # fmt: skip
-    w0 = _sup(result, result.e * result.e_dot, wins)
+    printed = BoundCheck(
+        "theorem2", _case(result), names, (*pos, *vel), (*obs_pos, *obs_vel), wins,
+        tuple(details),
+    )  # fmt: skip
+    w0 = _sup(result, result.e * result.e_dot, wins, by_piece=True)
     dpos, dvel, gamma = derived_closed_loop_bound(ctrl, s2, w0)
     details_d = [*details]
     details_d += [(f"w0_{c}", float(v)) for c, v in zip(result.channels, w0, strict=True)]

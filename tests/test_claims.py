@@ -10,12 +10,14 @@ import pytest
 from omr_freq import claims
 from omr_freq.errors import ParameterError
 from omr_freq.lti import disturbance_tf
+from omr_freq.params import RobotParams
 
 FREQ_IDS = (
     "fig5-lowest-hf-attenuation",
     "fig5-phase-lag-reduction",
     "bandwidth-ordering",
     "eq15-seso-poles",
+    "remark1-lower-gains",
 )
 
 
@@ -135,7 +137,36 @@ def test_evaluate_claim_matches_ledger(ledger):
 def test_progress_callback():
     seen: list[str] = []
     claims.evaluate_claims(time_domain=False, progress=seen.append)
-    assert tuple(seen) == claims.CLAIM_IDS[: len(seen)] and len(seen) == 5
+    assert tuple(seen) == claims.CLAIM_IDS[: len(seen)] and len(seen) == 6
+
+
+@pytest.mark.parametrize("wo", [0.5, 5.0])
+def test_remark1_lower_gains_by_hand(wo):
+    """Gains of Eqs. (4), (5), (7) at wo; SESO's realization written by hand from Eqs. (6)-(7)
+    (z = x^2 - wo (y - x^1): F^ = -M z - M wo (y - x^1)) has the feed-through -M wo, so its
+    measurement -> F^ gain tends to M wo, where TESO's (strictly proper) tends to 0."""
+    import control as ct
+
+    c = claims.evaluate_claim("remark1-lower-gains", wo)
+    m = c.measured
+    expect = {"gain_01_teso": 3 * wo, "gain_02_teso": 3 * wo**2, "gain_03_teso": wo**3,
+              "gain_11_reso": 2 * wo, "gain_12_reso": wo**2, "gain_21_seso": wo,
+              "gain_22_seso": wo}  # fmt: skip
+    for k, v in expect.items():
+        assert m[k] == pytest.approx(v, rel=1e-15), k
+    M = RobotParams().M_channel("x")
+    seso = ct.ss([[-2 * wo, 1], [-(wo**2), 0]], [[2 * wo], [wo**2]], [[M * wo, -M]], [[-M * wo]])
+    teso = ct.ss([[-3 * wo, 1, 0], [-3 * wo**2, 0, 1], [-(wo**3), 0, 0]],
+                 [[3 * wo], [3 * wo**2], [wo**3]], [[0, 0, -M]], [[0]])  # fmt: skip
+    for name, sys in (("seso", seso), ("teso", teso)):
+        g = abs(complex(np.asarray(sys(1j * 10 * wo)).reshape(())))
+        assert m[f"noise_gain_10wo_{name}"] == pytest.approx(g, rel=1e-12), name
+        assert m[f"hf_noise_gain_{name}"] == pytest.approx(abs(sys.D[0, 0]), abs=1e-12), name
+    assert m["feedthrough_seso_N_s_per_m"] == pytest.approx(-M * wo, rel=1e-15), "D = -M wo"
+    assert m["realization_A_equals_reso"] == m["realization_B_equals_reso"] == 1.0
+    assert c.verdict == "fails", "the high-frequency noise gain decides: SESO's is the highest"
+    # Literally lower: wo < 3 wo always, wo < 3 wo^2 for wo > 1/3, wo < wo^3 for wo > 1.
+    assert ("coefficients are lower" in c.explanation) == (wo > 1), "literal reading reported"
 
 
 def test_noise_claims(ledger):

@@ -9,14 +9,16 @@ import pytest
 
 from omr_freq.errors import ParameterError
 from omr_freq.metrics import (
+    corner_responses,
     estimation_indices,
     integral_abs,
     peak,
+    piece_index,
     rms,
     settling_time,
     tracking_indices,
 )
-from omr_freq.scenarios import run_scenario
+from omr_freq.scenarios import SquareReference, run_scenario
 
 WO = 5.0
 
@@ -85,6 +87,42 @@ def test_estimation_indices_seso_step() -> None:
     assert m["band"] == pytest.approx(0.2), "2 % of 10 N"
     assert m["settling_time"] == pytest.approx(math.log(50.0) / WO, abs=1e-6), "ln(50)/wo"
     assert m["rms_estimation_error"] == pytest.approx(10.0 / math.sqrt(2 * WO * 5.0), rel=1e-4)
+
+
+def test_piece_index_duplicates() -> None:
+    """A breakpoint's first copy closes the piece before it, its second opens the next."""
+    t = [0.0, 0.5, 1.0, 1.0, 1.5, 2.0, 2.0, 2.5]
+    assert piece_index(t, [1.0, 2.0]).tolist() == [0, 0, 0, 1, 1, 1, 2, 2], "pieces"
+    assert piece_index([0.0, 1.0], []).tolist() == [0, 0], "no breakpoints: one piece"
+    assert piece_index([0.0, 0.7, 0.7, 1.0], [0.5]).tolist() == [0, 1, 1, 1], (
+        "a repeat off a breakpoint"
+    )
+
+
+def test_corner_responses_on_the_square() -> None:
+    """One response per channel whose qd' jumps (the start in x, every axis at the corners),
+    with the jumps of Eqs. (38)-(40); overshoot and settling as defined, on the right piece."""
+    r = run_scenario("square", "seso", "npd")
+    bands = {"x": 0.002, "y": 0.002, "theta": 0.008}
+    got = corner_responses(r, bands)
+    assert [(c.t, c.channel) for c in got][:4] == [(0.0, "x"), (10.0, "x"), (10.0, "y"),
+                                                   (10.0, "theta")], "cases"  # fmt: skip
+    assert len(got) == 10, f"{len(got)} cases"
+    ref = SquareReference()
+    for c in got:
+        j = r.index(c.channel)
+        before = 0.0 if c.t == 0 else ref(c.t, c.t - 1.0)[1][j]
+        assert c.jump == pytest.approx(ref(c.t, c.t + 1.0)[1][j] - before, abs=1e-15), c
+        piece = (r.t >= c.t) & (r.t <= c.t + 10.0)
+        if c.t > 0:
+            piece[np.flatnonzero(r.t == c.t)[0]] = False  # the left limit belongs before
+        if c.t + 10.0 in r.breakpoints:
+            piece[np.flatnonzero(r.t == c.t + 10.0)[1]] = False
+        e = r.e[piece, j]
+        assert c.overshoot == np.abs(e).max(), f"overshoot {c}"
+        assert c.settling_time == settling_time(r.t[piece], e, bands[c.channel]) - c.t, c
+    with pytest.raises(ParameterError, match="`bands` lacks"):
+        corner_responses(r, {"x": 0.002})
 
 
 BAD = [

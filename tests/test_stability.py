@@ -3,6 +3,7 @@ some runs, the derived bound holds on all of them."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import control as ct
@@ -20,6 +21,7 @@ from omr_freq.stability import (
     check_theorem2,
     derived_closed_loop_bound,
     impulse_l1_norms,
+    measured_f_h,
     standard_checks,
     theorem1_sigma,
     theorem2_rho,
@@ -83,10 +85,11 @@ def test_theorem1_holds_everywhere_and_is_tight(controller: str) -> None:
 
 
 def test_theorem2_printed_has_counterexamples() -> None:
-    """The printed rho (Eq. 32) is exceeded on the sinusoid, the ramp and the square (NPD)."""
+    """The printed rho (Eq. 32) is exceeded on the sinusoid and the ramp (NPD)."""
     printed = {c.case: c for c in standard_checks("npd") if c.theorem == "theorem2"}
     failing = sorted(case for case, c in printed.items() if not c.holds)
     assert any(case.startswith("sinusoid") for case in failing), f"failing: {failing}"
+    assert any(case.startswith("ramp") for case in failing), f"failing: {failing}"
     worst = max(printed.values(), key=lambda c: c.ratio_max)
     assert worst.ratio_max > 2.0, f"largest observed/rho = {worst.ratio_max:.3g}"
 
@@ -101,6 +104,45 @@ def test_derived_bound_holds(controller: str) -> None:
     if controller == "lpd":
         ramp = next(c for c in derived if c.case.startswith("ramp"))
         assert ramp.ratio_max == pytest.approx(1.0, abs=1e-4), "L1 bound reached on the ramp"
+
+
+def test_theorem2_windows_exclude_the_jumps() -> None:
+    """On the square each window runs from 5 s after a jump of qd' to the next jump, its left
+    limit included, the right limit (e' after the jump) excluded: the observed sup equals the
+    sup over the half-open windows [t_k + 5, t_k+1) joined with the left limits, and lies far
+    below the jumps of e' (0.1 m/s, pi/10 rad/s). E_max(0) is the largest |E_i| at a piece's
+    start: |e'_theta| right after a corner, about pi/10."""
+    r = run_scenario("square", "seso", "npd")
+    printed, _ = check_theorem2(r)
+    edges = [0.0, *r.breakpoints, r.duration]
+    open_sup = np.zeros(3)
+    for a, b in itertools.pairwise(edges):
+        inside = (r.t >= a + 5.0) & (r.t < b)
+        left = np.flatnonzero(r.t == b)[0]  # the first copy of b: its left limit
+        vals = np.vstack([np.abs(r.e_dot[inside]), np.abs(r.e_dot[left])])
+        open_sup = np.maximum(open_sup, vals.max(axis=0))
+    assert np.allclose(printed.observed[3:], open_sup, rtol=0, atol=0), "velocity sup"
+    assert max(printed.observed[3:]) < 0.01, f"observed |e'| {printed.observed[3:]}"
+    right = [np.flatnonzero(r.t == b)[1] for b in r.breakpoints]
+    e0 = float(np.abs(r.e_dot[right]).max())
+    assert dict(printed.details)["E_max(0)"] == pytest.approx(e0, rel=1e-15), "E_max(0)"
+    assert e0 == pytest.approx(math.pi / 10, rel=1e-2), "about the theta jump"
+
+
+def test_theorem2_steady_state_f_h() -> None:
+    """f_h_from takes sup |F'| from that time on; on the circle the start-up makes the whole-run
+    f_h larger, so the steady-state rho is the smaller."""
+    r = run_scenario("circle", "seso", "npd")
+    whole, _ = check_theorem2(r)
+    steady, _ = check_theorem2(r, 9.0, f_h_from=5.0)
+    f_h = measured_f_h(r, 5.0)
+    got = [v for k, v in steady.details if k.startswith("f_h_")]
+    assert np.allclose(got, f_h, rtol=0, atol=0), "f_h from 5 s"
+    assert np.all(f_h <= measured_f_h(r)), "a later start can only lower the supremum"
+    assert np.all(np.array(steady.bound) <= np.array(whole.bound)), "smaller rho"
+    assert steady.windows[0] == (9.0, r.duration), "window from 9 s"
+    with pytest.raises(ParameterError, match="`f_h_from`"):
+        check_theorem2(r, f_h_from=-1.0)
 
 
 def test_theorem2_rho_by_hand() -> None:
