@@ -30,9 +30,9 @@ from .controllers import NPD
 from .metrics import corner_responses, estimation_indices, rms, tracking_indices
 from .model import coriolis_matrix
 from .params import OBSERVERS, RobotParams
-from .scenarios import HeldGaussian, Sine, Step, run, run_scenario, scenario
+from .scenarios import HeldGaussian, Ramp, Sine, Step, run, run_scenario, scenario
 from .simulate import SimulationResult
-from .stability import check_theorem2, standard_checks
+from .stability import check_theorem2, ramp_scenario, standard_checks
 
 if TYPE_CHECKING:
     from .claims import Claim
@@ -355,6 +355,7 @@ def _stochastic_measures(seed: int) -> dict[str, float]:
         out[f"variation_rate_{o}_whole_run"] = float(tv.sum() / r.duration)
         out[f"variation_rate_{o}"] = float(tv[w[1:] & w[:-1]].sum() / (r.duration - t0))
         out[f"max_tracking_error_{o}"] = float(np.abs(r.e[w, 0]).max())
+        out[f"max_tracking_error_{o}_whole_run"] = float(np.abs(r.e[:, 0]).max())
         out["window_start_s"] = t0
     return out
 
@@ -455,6 +456,8 @@ def theorem1_bound() -> Claim:
         raise TypeError("the sinusoid scenario has no Sine disturbance")
     wo, w = sc.wo, sine.omega
     t_tr = stated[0].windows[0][0]
+    ramp = ramp_scenario().disturbance
+    slope = ramp.slope if isinstance(ramp, Ramp) else math.nan
     why = (
         "Holds: no observed error exceeds its bound on any run, and the ramp reaches it, as the "
         "derivation (the L1 norm 1/wo of exp(-wo t)) says it must."
@@ -473,7 +476,8 @@ def theorem1_bound() -> Claim:
         our_value=f"observed / bound <= {measured['ratio_max']:.4f}",
         measured=measured,
         threshold=f"observed sup after {t_tr:g} s / bound <= 1 (+{tol:g} integration tolerance) "
-        "on the sinusoid, a ramp (2 t N), the circle and the square (SESO + NPD), f_h = sup |F'| "
+        f"on the sinusoid, a ramp ({slope:g} t N), the circle and the square (SESO + NPD), f_h = "
+        "sup |F'| "
         f"of the run; the windowed version restarts the argument 10/wo = "
         f"{observer_transient(wo):g} s before the window",
         verdict="holds" if holds else "fails",
