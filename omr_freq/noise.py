@@ -5,15 +5,19 @@ time are when all three pass the same noise.
 Noise model (:class:`SensorModel`): white measurement noise sampled at Ts, i.e. a discrete white
 sequence of standard deviation sigma held over each sample (equivalently, to the extent the
 discrete system sees it, band-limited white noise of two-sided PSD sigma^2 Ts up to Nyquist;
-:func:`bandlimited_std` evaluates that reading for comparison). Two sensor cases:
+:func:`bandlimited_std` evaluates that reading for comparison). Two sensor kinds:
 
+* ``"position_only"``: one position sensor (OptiTrack, about 2 mm) and the velocity formed from it,
+  as in the paper's experiment. With ``velocity_filter_rad_s`` set, the velocity comes from the
+  realistic robot's differentiator, :class:`omr_freq.actuation.Sensors` (H(s) = s wf^2 /
+  (s^2 + 2 zeta wf s + wf^2), Tustin or ZOH): one definition of the filtered velocity for the noise
+  claims and the sampled robot (:meth:`SensorModel.from_sensors` maps a ``Sensors`` onto this
+  model). Without it, the unfiltered backward difference (1 - z^-1)/Ts, a bound on what an
+  implementation without a filter would see. RESO and SESO then see differentiated position noise;
+  all three observers see the same physical sensor: the meaningful comparison.
 * ``"velocity_sensor"``: the posture is measured with noise n_q (sigma_q_m, in m) and the
   velocity with its own, independent noise n_v (sigma_v_m_s, in m/s). TESO is driven by q + n_q,
-  RESO and SESO by q' + n_v.
-* ``"position_only"``: one position sensor (OptiTrack, about 2 mm) and the velocity formed from it
-  as the backward difference (1 - z^-1)/Ts, optionally followed by a second-order (Butterworth,
-  Tustin-discretized) low-pass as in the paper's experiment; RESO and SESO then see differentiated
-  position noise. All three observers see the same physical sensor: the meaningful comparison.
+  RESO and SESO by q' + n_v. The paper's robot has no velocity sensor: this is a variant.
 
 Control force (per channel, qd = 0, disturbance F = 0 so only noise remains): the LPD law with
 disturbance compensation, tau = M (-Kp q_m - Kd v_m) + F^, with q_m, v_m the measured signals of
@@ -45,6 +49,7 @@ import scipy.linalg
 import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 
+from .actuation import FILTER_METHODS, FilterMethod, Sensors
 from .discrete import (
     DESIGNS,
     Design,
@@ -98,7 +103,7 @@ class SensorModel:
     ----------
     kind
         ``"velocity_sensor"`` (position and velocity measured, independent white noises) or
-        ``"position_only"`` (velocity = backward difference of the measured position).
+        ``"position_only"`` (velocity formed from the measured position).
     sigma_q_m
         Standard deviation of the position noise in m (OptiTrack: 2 mm).
     sigma_v_m_s
@@ -106,14 +111,21 @@ class SensorModel:
         default 0.01 m/s is an assumption (the paper gives no velocity sensor); RESO against SESO
         does not depend on it, TESO against the other two does.
     velocity_filter_rad_s
-        ``"position_only"``: cut-off in rad/s of a second-order Butterworth low-pass after the
-        backward difference (the paper's experiment filters its velocity); None for none.
+        ``"position_only"``: cut-off wf in rad/s of the differentiator of
+        :class:`omr_freq.actuation.Sensors` that forms the velocity (the paper's experiment
+        filters its velocity); None for the unfiltered backward difference.
+    velocity_filter_damping
+        Damping ratio zeta of that differentiator (default 1/sqrt 2: Butterworth).
+    velocity_filter_method
+        Its discretization, ``"tustin"`` (default) or ``"zoh"``, as in ``Sensors.filter_method``.
     """
 
     kind: SensorKind = "velocity_sensor"
     sigma_q_m: float = 0.002
     sigma_v_m_s: float = 0.01
     velocity_filter_rad_s: float | None = None
+    velocity_filter_damping: float = 1.0 / math.sqrt(2.0)
+    velocity_filter_method: FilterMethod = "tustin"
 
     def __post_init__(self) -> None:
         check_choice("kind", self.kind, SENSOR_KINDS)
@@ -125,6 +137,12 @@ class SensorModel:
             "sigma_v_m_s",
             check_positive("sigma_v_m_s", self.sigma_v_m_s, "m/s", allow_zero=True),
         )
+        object.__setattr__(
+            self,
+            "velocity_filter_damping",
+            check_positive("velocity_filter_damping", self.velocity_filter_damping),
+        )
+        check_choice("velocity_filter_method", self.velocity_filter_method, FILTER_METHODS)
         if self.velocity_filter_rad_s is not None:
             if self.kind != "position_only":
                 raise ParameterError(
@@ -136,6 +154,29 @@ class SensorModel:
                 "velocity_filter_rad_s",
                 check_positive("velocity_filter_rad_s", self.velocity_filter_rad_s, "rad/s"),
             )
+
+    @classmethod
+    def from_sensors(cls, sensors: Sensors, channel: Channel = "x") -> SensorModel:
+        """The noise model of one channel of the realistic robot's :class:`Sensors`.
+
+        ``velocity="filtered"`` gives ``"position_only"`` with the same differentiator (cut-off,
+        damping, discretization); ``"measured"`` gives ``"velocity_sensor"`` with the same
+        velocity noise. Sigmas are converted from mm (mrad) to m (rad).
+        """
+        if not isinstance(sensors, Sensors):
+            raise ParameterError(f"`sensors` must be a Sensors, got {type(sensors).__name__}")
+        check_choice("channel", channel, CHANNELS)
+        sigma_q = float(sensors.sigma_q((channel,))[0])
+        if sensors.velocity == "measured":
+            sigma_v = float(sensors.sigma_v((channel,))[0])
+            return cls("velocity_sensor", sigma_q_m=sigma_q, sigma_v_m_s=sigma_v)
+        return cls(
+            "position_only",
+            sigma_q_m=sigma_q,
+            velocity_filter_rad_s=sensors.cutoff_rad_s,
+            velocity_filter_damping=sensors.damping,
+            velocity_filter_method=sensors.filter_method,
+        )
 
     @property
     def sources(self) -> tuple[str, ...]:
@@ -149,41 +190,71 @@ class SensorModel:
             return np.array([self.sigma_q_m, self.sigma_v_m_s])
         return np.array([self.sigma_q_m])
 
+    def velocity_path(self, Ts: float | None) -> ct.StateSpace:
+        """``"position_only"``: measured position -> the velocity the loop uses
+        (:func:`velocity_filter` with this model's filter)."""
+        if self.kind != "position_only":
+            raise ParameterError(
+                f"`kind` = {self.kind!r} measures the velocity: only 'position_only' forms it "
+                "from the position"
+            )
+        return velocity_filter(
+            Ts,
+            self.velocity_filter_rad_s,
+            self.velocity_filter_damping,
+            self.velocity_filter_method,
+        )
 
-def velocity_filter(Ts: float | None, cutoff_rad_s: float | None = None) -> ct.StateSpace:
-    """Velocity from position: backward difference (1 - z^-1)/Ts, then an optional low-pass.
+
+def velocity_filter(
+    Ts: float | None,
+    cutoff_rad_s: float | None = None,
+    damping: float = 1.0 / math.sqrt(2.0),
+    method: FilterMethod = "tustin",
+) -> ct.StateSpace:
+    """Velocity from position: the realistic robot's differentiator, or a bare backward difference.
 
     Parameters
     ----------
     Ts
-        Sample time in s; ``None`` gives the continuous counterpart
-        s wc^2/(s^2 + sqrt2 wc s + wc^2), which needs ``cutoff_rad_s`` (a bare s is improper).
+        Sample time in s; ``None`` gives the continuous differentiator, which needs
+        ``cutoff_rad_s`` (a bare s is improper).
     cutoff_rad_s
-        Cut-off of the second-order Butterworth low-pass, in rad/s, below Nyquist; discretized by
-        Tustin so that its DC gain stays exactly 1.
+        Cut-off wf in rad/s, below Nyquist: the differentiator
+        H(s) = s wf^2 / (s^2 + 2 zeta wf s + wf^2) of :class:`omr_freq.actuation.Sensors`
+        (``Sensors.discrete_filter``: the same matrices the sampled robot runs). None: the
+        unfiltered backward difference (1 - z^-1)/Ts.
+    damping, method
+        zeta and the discretization (``"tustin"``: DC derivative gain exactly 1 and exact for a
+        ramp; ``"zoh"``) of the differentiator.
     """
-    if cutoff_rad_s is not None:
-        wc = check_positive("velocity_filter_rad_s", cutoff_rad_s, "rad/s")
-        lowpass = ct.tf([wc**2], [1.0, math.sqrt(2.0) * wc, wc**2])
-    if Ts is None:
-        if cutoff_rad_s is None:
+    if cutoff_rad_s is None:
+        if Ts is None:
             raise ParameterError(
                 "a continuous velocity from position is s Q, which is improper: give "
                 "`velocity_filter_rad_s` (a low-pass) or a sample time `Ts`"
             )
-        return ct.ss(ct.tf([1.0, 0.0], [1.0]) * lowpass, name="velocity_filter")
-    Ts = check_Ts(Ts)
-    # x[k+1] = q[k]; v[k] = (q[k] - x[k]) / Ts.
-    diff = ct.ss([[0.0]], [[1.0]], [[-1.0 / Ts]], [[1.0 / Ts]], dt=Ts)
-    if cutoff_rad_s is None:
-        diff.name = "velocity_filter"
-        return diff
-    if wc >= math.pi / Ts:
-        raise ParameterError(
-            f"`velocity_filter_rad_s` = {wc!r} rad/s must lie below the Nyquist frequency "
-            f"pi/Ts = {math.pi / Ts:.6g} rad/s"
-        )
-    out = ct.series(diff, ct.ss(ct.sample_system(lowpass, Ts, method="tustin")))
+        Ts = check_Ts(Ts)
+        # x[k+1] = q[k]; v[k] = (q[k] - x[k]) / Ts.
+        return ct.ss([[0.0]], [[1.0]], [[-1.0 / Ts]], [[1.0 / Ts]], dt=Ts, name="velocity_filter")
+    wc = check_positive("velocity_filter_rad_s", cutoff_rad_s, "rad/s")
+    check_choice("velocity_filter_method", method, FILTER_METHODS)
+    diff = Sensors(
+        velocity="filtered",
+        cutoff_rad_s=wc,
+        damping=check_positive("velocity_filter_damping", damping),
+        filter_method=method,
+    )
+    if Ts is None:
+        out = diff.continuous_filter()
+    else:
+        Ts = check_Ts(Ts)
+        if wc >= math.pi / Ts:
+            raise ParameterError(
+                f"`velocity_filter_rad_s` = {wc!r} rad/s must lie below the Nyquist frequency "
+                f"pi/Ts = {math.pi / Ts:.6g} rad/s"
+            )
+        out = diff.discrete_filter(Ts)
     out.name = "velocity_filter"
     return out
 
@@ -363,7 +434,7 @@ def noise_loop(
     blocks = [plant, obs]
     with_filter = sensor.kind == "position_only"
     if with_filter:
-        blocks.append(velocity_filter(Ts, sensor.velocity_filter_rad_s))
+        blocks.append(sensor.velocity_path(Ts))
     # Block outputs y_G = [q, q', F^, (v_f)]; inputs u_G = [tau_P, y_O, tau_O, (q_m)].
     ny = 4 if with_filter else 3
     nw = len(sensor.sources)
@@ -412,7 +483,7 @@ def _observer_noise_path(
         return obs, sensor.sigma_q_m
     if sensor.kind == "velocity_sensor":
         return obs, sensor.sigma_v_m_s
-    return ct.series(velocity_filter(Ts, sensor.velocity_filter_rad_s), obs), sensor.sigma_q_m
+    return ct.series(sensor.velocity_path(Ts), obs), sensor.sigma_q_m
 
 
 @dataclass(frozen=True)
@@ -688,7 +759,11 @@ class EqualNoiseComparison:
             + (
                 f", sigma_v = {self.sensor.sigma_v_m_s:g} m/s"
                 if self.sensor.kind == "velocity_sensor"
-                else ""
+                else (
+                    f", velocity filter {self.sensor.velocity_filter_rad_s:g} rad/s"
+                    if self.sensor.velocity_filter_rad_s is not None
+                    else ", unfiltered backward difference"
+                )
             )
             + f", Ts = {self.Ts:g} s, design {self.design}",
         ]
@@ -751,7 +826,7 @@ def equal_noise_comparison(
             )
         )
     stds = {o: noise_std(o, wos[o], Ts, sensor, design, Kp, Kd, params, channel) for o in OBSERVERS}
-    filt = velocity_filter(Ts, sensor.velocity_filter_rad_s)
+    filt = sensor.velocity_path(Ts) if sensor.kind == "position_only" else None
     ph, bw, rt, dph, dbw, drt, ddc = ({} for _ in range(7))
     for o in OBSERVERS:
         g = disturbance_tf(o, wos[o])
@@ -767,7 +842,7 @@ def equal_noise_comparison(
             None,
             params,
             channel,
-            velocity_filter=filt if (uses_velocity and sensor.kind == "position_only") else None,
+            velocity_filter=filt if uses_velocity else None,
         )
         dph[o] = r.phase_at(w_eval)
         dbw[o], drt[o], ddc[o] = r.bandwidth, r.rise_time, r.dc_gain

@@ -1,5 +1,6 @@
-"""Noise paths, analytic noise std against long seeded simulations, the continuous limit, the loop
-algebra against the hand derivation, and the equal-noise solver."""
+"""Noise paths, analytic noise std against long seeded simulations, a frequency-domain integral and
+the sampled robot, the continuous limit, the loop algebra against the hand derivation, the
+equal-noise solver, and the noise claims' numbers against independent computations."""
 
 from __future__ import annotations
 
@@ -8,16 +9,31 @@ import math
 import control as ct
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.linalg
 
+from omr_freq import claims_noise as cn
 from omr_freq import noise as nz
+from omr_freq.actuation import OPTITRACK, Sensors
+from omr_freq.controllers import LPD
 from omr_freq.errors import ParameterError
 from omr_freq.lti import measurement_tf
-from omr_freq.params import OBSERVERS
+from omr_freq.params import OBSERVERS, RobotParams
+from omr_freq.sampled import simulate_sampled_channel
+from omr_freq.scenarios import ConstantReference, scenario
 
 SENSORS = {
     "velocity_sensor": nz.SensorModel("velocity_sensor", sigma_q_m=0.002, sigma_v_m_s=0.01),
     "position_only": nz.SensorModel("position_only", sigma_q_m=0.002),
+}
+#: The noise claims' primary sensors: OptiTrack with the realistic robot's 30 rad/s differentiator.
+FILTERED = nz.SensorModel.from_sensors(OPTITRACK, "x")
+#: (sensor, Kp, Kd) of the simulation cross-check: the Sec. 4 loop, and the experiment's loop for
+#: the filtered velocity (the claims' primary case).
+SIM_CASES = {
+    "velocity_sensor": (SENSORS["velocity_sensor"], 81.0, 18.0),
+    "position_only": (SENSORS["position_only"], 81.0, 18.0),
+    "filtered": (FILTERED, 32.0, 5.02),
 }
 
 
@@ -39,15 +55,15 @@ def _autocorrelation_sum(sys: ct.StateSpace, sigmas: np.ndarray, out: int, lags:
 
 
 @pytest.mark.parametrize("observer", OBSERVERS)
-@pytest.mark.parametrize("kind", list(SENSORS))
+@pytest.mark.parametrize("kind", list(SIM_CASES))
 def test_analytic_std_matches_simulation(observer: str, kind: str) -> None:
     """Sample variance of a long seeded simulation within 4 standard errors of the analytic one.
 
     For a Gaussian stationary sequence the relative standard error of the sample variance is
     sqrt(2 sum rho(tau)^2 / N); the sum comes from the analytic autocovariance.
     """
-    sensor, Ts, wo = SENSORS[kind], 0.01, 5.0
-    loop = nz.noise_loop(observer, wo, sensor, Ts, "current")
+    (sensor, Kp, Kd), Ts, wo = SIM_CASES[kind], 0.01, 5.0
+    loop = nz.noise_loop(observer, wo, sensor, Ts, "current", Kp=Kp, Kd=Kd)
     analytic = nz.output_std(loop, sensor.sigmas)
     n_burn, n = 3000, 2**17
     rng = np.random.default_rng(20200124)
@@ -192,6 +208,242 @@ def test_equal_noise_result_f_hat_velocity_sensor() -> None:
     assert not c.seso_wins() and not c.seso_wins(discrete=True), "SESO does not win at equal noise"
 
 
+# --- one sensor model: the realistic robot's filter ---------------------------------------------
+
+
+def _frequency_std(sys: ct.StateSpace, sigmas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Stationary std of each output by Parseval, var = sum_j sigma_j^2 / pi
+    int_0^pi |H_ij(e^(j theta))|^2 d theta (adaptive quadrature), and a bound on its error.
+
+    Independent of the Lyapunov solver: the transfer matrix is evaluated pointwise."""
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    eye = np.eye(A.shape[0])
+    angles = np.abs(np.angle(np.linalg.eigvals(A)))
+    points = sorted({float(a) for a in angles if 1e-9 < a < math.pi}) or None
+    std, err = np.zeros(C.shape[0]), np.zeros(C.shape[0])
+    for i in range(C.shape[0]):
+        var = var_err = 0.0
+        for j, sigma in enumerate(sigmas):
+
+            def h2(theta: float, i: int = i, j: int = j) -> float:
+                z = complex(math.cos(theta), math.sin(theta))
+                return abs(C[i] @ np.linalg.solve(z * eye - A, B[:, j]) + D[i, j]) ** 2
+
+            v, e = scipy.integrate.quad(
+                h2, 0.0, math.pi, points=points, limit=2000, epsabs=0.0, epsrel=1e-11
+            )
+            var += sigma**2 * v / math.pi
+            var_err += sigma**2 * e / math.pi
+        std[i] = math.sqrt(var)
+        err[i] = var_err / (2.0 * std[i])  # d(std) = d(var) / (2 std)
+    return std, err
+
+
+def test_velocity_filter_is_the_realistic_robots() -> None:
+    """The noise model's filtered velocity is the sampled robot's differentiator, matrix for
+    matrix (one definition), and from_sensors carries every field of it over."""
+    Ts = 0.01
+    for method in ("tustin", "zoh"):
+        robot = Sensors(velocity="filtered", cutoff_rad_s=45.0, damping=0.8, filter_method=method)
+        model = nz.SensorModel.from_sensors(robot)
+        assert (model.kind, model.velocity_filter_method) == ("position_only", method)
+        ours = model.velocity_path(Ts)
+        theirs = robot.filter_matrices(Ts)
+        for a, b in zip((ours.A, ours.B, ours.C, ours.D), theirs, strict=True):
+            assert np.array_equal(np.asarray(a).ravel(), np.asarray(b).ravel()), method
+    assert FILTERED.sigma_q_m == pytest.approx(OPTITRACK.sigma_xy_mm * 1e-3, rel=1e-15)
+    measured = nz.SensorModel.from_sensors(Sensors(sigma_xy_mm=2.0, sigma_v_mm_s=10.0))
+    assert (measured.kind, measured.sigma_v_m_s) == ("velocity_sensor", pytest.approx(0.01))
+    assert cn.SENSORS[cn.PRIMARY] == FILTERED, "the claims' primary case is the robot's sensor"
+
+
+@pytest.mark.parametrize("observer", OBSERVERS)
+def test_filtered_std_matches_frequency_integral(observer: str) -> None:
+    """Primary case: the Lyapunov std of F^ and tau equals the Parseval integral within the
+    quadrature's error bound (and 1e-9 relative for rounding in the balanced Lyapunov solve)."""
+    loop = nz.noise_loop(observer, 5.0, FILTERED, 0.01, Kp=32.0, Kd=5.02)
+    lyap = nz.output_std(loop, FILTERED.sigmas)
+    freq, err = _frequency_std(loop, FILTERED.sigmas)
+    assert np.all(np.abs(lyap - freq) <= 10.0 * err + 1e-9 * freq), (
+        f"{observer}: Lyapunov {lyap} vs Parseval {freq} (+- {err})"
+    )
+
+
+def _std_se(x: np.ndarray) -> float:
+    """Relative standard error of the sample std of a correlated stationary sequence,
+    sqrt((1 + 2 sum rho_k^2) / (2 N)) (Bartlett)."""
+    x = x - x.mean()
+    n = x.size
+    f = np.fft.rfft(x, 2 * n)
+    ac = np.fft.irfft(f * np.conj(f))[:n] / (x.var() * n)
+    m = min(n // 4, 5000)
+    return math.sqrt((1.0 + 2.0 * float(np.sum(ac[1:m] ** 2))) / (2.0 * n))
+
+
+@pytest.mark.parametrize("observer", OBSERVERS)
+def test_filtered_std_matches_sampled_robot(observer: str) -> None:
+    """The sampled robot's own loop (continuous plant, ZOH, the OPTITRACK sensors drawn and
+    filtered by omr_freq.sampled, 150 s): std of F^ and tau within 4 standard errors of the
+    analytic primary case (measured within 1-1.5: one seed, so all deviate alike)."""
+    r = simulate_sampled_channel(
+        observer, LPD(32.0, 5.02), ConstantReference((0.0,)), duration=150.0, disturbance=None,
+        Ts=0.01, sensors=OPTITRACK, seed=11,
+    )  # fmt: skip
+    analytic = nz.noise_std(observer, 5.0, 0.01, FILTERED, Kp=32.0, Kd=5.02)
+    for name, got, want in (
+        ("F_hat", r.F_hat[200:, 0], analytic.std_F_hat_N),
+        ("tau", r.tau[200:, 0], analytic.std_tau_N),
+    ):
+        rel = got.std() / want - 1.0
+        assert abs(rel) < 4 * _std_se(got), f"{observer} {name}: {got.std():.4g} vs {want:.4g}"
+
+
+# --- the noise claims, pinned -------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def drawback():
+    return cn.seso_noise_drawback()
+
+
+@pytest.fixture(scope="module")
+def advantage():
+    return cn.equal_noise_advantage()
+
+
+def test_drawback_numbers_by_parseval(drawback) -> None:
+    """The claim's primary stds of F^ against the Parseval integral of the loop built here from
+    the sensors, gains and sample time the claim names (not from the claim's code)."""
+    m, Ts = drawback.measured, 0.01
+    # The case rebuilt here is the claim's: its sensors, loop, sample time and wo.
+    assert cn.SENSORS[cn.PRIMARY] == FILTERED and cn.LOOP == LPD(32.0, 5.02)
+    assert (cn.TS_S, cn.WO) == (Ts, 5.0)
+    for o in OBSERVERS:
+        loop = nz.noise_loop(o, 5.0, FILTERED, Ts, Kp=32.0, Kd=5.02)
+        (std_f, _), (err, _) = _frequency_std(loop, FILTERED.sigmas)
+        got = m[f"std_F_hat_{o}_filtered"]
+        assert abs(got - std_f) <= 10 * err + 1e-9 * std_f, f"{o}: claim {got} vs {std_f}"
+
+
+def test_drawback_sec4_variant_is_flagged(drawback) -> None:
+    """The filtered velocity in the Sec. 4 loop (81, 18): SESO's loop has a pole pair of damping
+    below 0.05, by the eigenvalues computed here; the claim reports the same damping."""
+    loop = nz.noise_loop("seso", 5.0, FILTERED, 0.01, Kp=81.0, Kd=18.0)
+    s = np.log(np.linalg.eigvals(np.asarray(loop.A)).astype(complex)) / 0.01
+    zeta = float(np.min(-s.real / np.abs(s)))
+    assert 0.0 < zeta < 0.05, f"least damping {zeta}"
+    assert drawback.measured["min_damping_seso_filtered_sec4_loop"] == pytest.approx(zeta)
+    assert "refused" in drawback.explanation
+
+
+def test_advantage_matched_wo_by_parseval(drawback, advantage) -> None:
+    """At the claim's matched wo, TESO's and RESO's std of F^ (Parseval, independent of the
+    Lyapunov solver that found the wo) equals SESO's at wo = 5 rad/s within 1e-7 relative (the
+    root finder stops at rtol 1e-13 in wo; the std's slope in wo is of order 1)."""
+    target = drawback.measured["std_F_hat_seso_filtered"]
+    for o in ("teso", "reso"):
+        wo = advantage.measured[f"wo_{o}_filtered"]
+        loop = nz.noise_loop(o, wo, FILTERED, 0.01, Kp=32.0, Kd=5.02)
+        (std_f, _), _ = _frequency_std(loop, FILTERED.sigmas)
+        assert std_f == pytest.approx(target, rel=1e-7), f"{o} at wo = {wo}: {std_f} vs {target}"
+
+
+def test_advantage_peaks_match_closed_forms(advantage) -> None:
+    """The initial-error peaks against the observers' free error responses (Eqs. 3-7), in closed
+    form at the claim's matched wo (e0 = 0.2 m, v0 = 0.2 m/s, M the x-channel mass):
+
+    * TESO, posture: e_f = -M wo^3 e0 t (1 - wo t / 2) e^(-wo t), peak 0.2306 M wo^2 e0 at
+      wo t = 2 - sqrt 2;
+    * TESO, velocity: e_f = -M wo^3 v0 t^2 / 2 e^(-wo t), peak 2 e^-2 M wo v0 at wo t = 2;
+    * RESO, velocity: e_f = -M wo^2 v0 t e^(-wo t), peak M wo v0 / e at wo t = 1;
+    * SESO: neither error enters x~2' = -wo x~2 (Eq. 12): zero, to the runs' integration error.
+
+    The runs are sampled every h = 1 ms: the grid peak lies below the true one by at most
+    max|e_f''| h^2 / 8 (plus the integration error, 1e-6 relative at rtol 1e-9).
+    """
+    m, M = advantage.measured, RobotParams().M_channel("x")
+    e0, v0 = scenario("peaking-posture").q0[0], scenario("peaking-velocity").q_dot0[0]
+    h = scenario("peaking-posture").dt_output
+    u = 2.0 - math.sqrt(2.0)
+    cases = {
+        # key: (closed-form peak, max |e_f''|: scale wo^2 times max |g''| of the shape g(wo t))
+        "posture_peak_teso": (lambda w: M * e0 * w**2 * (u - u * u / 2) * math.exp(-u), 3.0),
+        "velocity_peak_teso": (lambda w: 2.0 * math.exp(-2.0) * M * w * v0, 1.0),
+        "velocity_peak_reso": (lambda w: M * w * v0 / math.e, 2.0),
+    }
+    scale = {
+        "posture_peak_teso": M * e0,
+        "velocity_peak_teso": M * v0,
+        "velocity_peak_reso": M * v0,
+    }
+    for kind in cn.SENSORS:
+        for key, (peak, g2) in cases.items():
+            o = key.rsplit("_", 1)[1]
+            w = m[f"wo_{o}_{kind}"]
+            exact = peak(w)
+            shape_power = 4 if key.startswith("posture") else 3
+            grid = scale[key] * w**shape_power * g2 * h**2 / 8.0
+            got = m[f"{key}_{kind}"]
+            assert exact - grid - 1e-6 * exact <= got <= exact * (1 + 1e-6), (
+                f"{key} ({kind}, wo = {w:.4g}): {got} vs closed form {exact} (grid {grid:.3g})"
+            )
+        assert m[f"posture_peak_seso_{kind}"] < cn.SAME_N
+        assert m[f"velocity_peak_seso_{kind}"] < cn.SAME_N
+
+
+def _closed_form_speed(order: int, wo: float, omega: list[float]) -> tuple[list, float, float]:
+    """F^/F = (wo / (s + wo))^k (Eqs. 33-36, k = 3, 2, 1): phase -k atan(omega / wo) in deg,
+    half-power bandwidth wo sqrt(2^(1/k) - 1), and the 10-90 % rise time from the step response
+    P(k, wo t) (regularized lower incomplete gamma, an Erlang CDF)."""
+    import scipy.optimize
+    import scipy.special
+
+    phase = [-order * math.degrees(math.atan(w / wo)) for w in omega]
+    bw = wo * math.sqrt(2.0 ** (1.0 / order) - 1.0)
+
+    def t_at(level: float) -> float:
+        f = lambda t: scipy.special.gammainc(order, wo * t) - level  # noqa: E731
+        return scipy.optimize.brentq(f, 0.0, 50.0 / wo, xtol=1e-15, rtol=1e-14)
+
+    return phase, bw, t_at(0.9) - t_at(0.1)
+
+
+def test_advantage_speed_metrics_match_closed_forms(advantage) -> None:
+    """Phase, bandwidth and rise time of every observer at its matched wo, every sensor case,
+    against the closed forms; then the verdict recounted from the closed forms and the peaks.
+
+    Tolerances: phase and bandwidth to rounding (Brent to 1e-14); the rise time comes from
+    python-control's step_info on a 4001-point grid over 30/wo, each crossing off by at most
+    one step, so two steps."""
+    m = advantage.measured
+    order = {"teso": 3, "reso": 2, "seso": 1}
+    omega = [1.0, 2.0, 5.0]
+    won = {}
+    for kind in cn.SENSORS:
+        ref = {}
+        for o in OBSERVERS:
+            wo = m[f"wo_{o}_{kind}"]
+            ref[o] = _closed_form_speed(order[o], wo, omega)
+            phase, bw, rise = ref[o]
+            for w, ph in zip(omega, phase, strict=True):
+                assert m[f"phase_at_{w:g}_{o}_{kind}"] == pytest.approx(ph, abs=1e-9)
+            assert m[f"bandwidth_{o}_{kind}"] == pytest.approx(bw, rel=1e-9), f"{o}/{kind}"
+            step = (30.0 / wo) / 4000
+            assert abs(m[f"rise_time_{o}_{kind}"] - rise) <= 2 * step, f"{o}/{kind} rise"
+        won[kind] = (
+            all(ref["seso"][0][i] >= max(ref[o][0][i] for o in OBSERVERS) for i in range(3)),
+            ref["seso"][1] >= max(r[1] for r in ref.values())
+            and ref["seso"][2] <= min(r[2] for r in ref.values()),
+            all(
+                m[f"{k}_seso_{kind}"] <= min(m[f"{k}_{o}_{kind}"] for o in OBSERVERS) + cn.SAME_N
+                for k in ("posture_peak", "velocity_peak")
+            ),
+        )
+    n = sum(won[cn.PRIMARY])
+    expected = "holds" if n == 3 else ("partly" if n else "fails")
+    assert advantage.verdict == expected, f"{advantage.verdict}: groups won {won[cn.PRIMARY]}"
+
+
 # --- bad input --------------------------------------------------------------------------------
 
 BAD_SENSOR = [
@@ -202,6 +454,8 @@ BAD_SENSOR = [
     ({"kind": "sonar"}, "`kind`"),
     ({"kind": "velocity_sensor", "velocity_filter_rad_s": 30.0}, "`velocity_filter_rad_s`"),
     ({"kind": "position_only", "velocity_filter_rad_s": -3.0}, "`velocity_filter_rad_s`"),
+    ({"velocity_filter_damping": 0.0}, "`velocity_filter_damping`"),
+    ({"velocity_filter_method": "euler"}, "`velocity_filter_method`"),
 ]
 
 
@@ -244,6 +498,17 @@ def test_bad_calls(func, kwargs: dict, match: str) -> None:
 def test_bad_velocity_filter_cutoff_above_nyquist() -> None:
     with pytest.raises(ParameterError, match="`velocity_filter_rad_s`"):
         nz.velocity_filter(0.01, 400.0)
+    with pytest.raises(ParameterError, match="`velocity_filter_method`"):
+        nz.velocity_filter(0.01, 30.0, method="bilinear")
+
+
+def test_bad_sensor_conversions() -> None:
+    with pytest.raises(ParameterError, match="`sensors`"):
+        nz.SensorModel.from_sensors(FILTERED)  # type: ignore[arg-type]
+    with pytest.raises(ParameterError, match="`channel`"):
+        nz.SensorModel.from_sensors(OPTITRACK, "z")  # type: ignore[arg-type]
+    with pytest.raises(ParameterError, match="`kind`"):
+        SENSORS["velocity_sensor"].velocity_path(0.01)
 
 
 def test_unreachable_target_raises() -> None:
