@@ -16,6 +16,7 @@ __all__ = [
     "ReportError",
     "SimulationError",
     "SymbolicError",
+    "UnstableLoopError",
     "check_choice",
     "check_positive",
 ]
@@ -31,6 +32,48 @@ class ParameterError(OmrFreqError, ValueError):
 
 class SymbolicError(OmrFreqError, ValueError):
     """A symbolic expression cannot cross to numerics (for example, leftover free symbols)."""
+
+
+class UnstableLoopError(ParameterError):
+    """The linearized sampled-data loop is unstable at the requested sample time ``Ts``.
+
+    Raised before a run starts (see :func:`omr_freq.sampled.sampled_loop_stability`); the message
+    names ``Ts``, ``wo``, the spectral radius and the largest stable ``Ts``.
+
+    Parameters
+    ----------
+    message
+        What is wrong and the fix.
+    Ts
+        The sample time asked for, in s.
+    wo
+        The observer bandwidth in rad/s.
+    spectral_radius
+        Largest |pole| of the linearized closed loop (> 1: unstable).
+    largest_stable_Ts
+        The largest sample time in s below which the loop is stable, or None if none was found.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        Ts: float = math.nan,
+        wo: float = math.nan,
+        spectral_radius: float = math.nan,
+        largest_stable_Ts: float | None = None,
+    ) -> None:
+        self.Ts = Ts
+        self.wo = wo
+        self.spectral_radius = spectral_radius
+        self.largest_stable_Ts = largest_stable_Ts
+        super().__init__(message)
+
+    def __reduce__(self) -> tuple[type, tuple[object, ...]]:
+        # Picklable across process pools with its attributes.
+        return (
+            type(self),
+            (str(self), self.Ts, self.wo, self.spectral_radius, self.largest_stable_Ts),
+        )
 
 
 class SimulationError(OmrFreqError, RuntimeError):

@@ -38,11 +38,13 @@ raises :class:`~omr_freq.errors.SimulationError` with the time and the cause.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
+import control as ct
 import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -52,8 +54,21 @@ from scipy.linalg import block_diag
 from . import metrics
 from .actuation import Actuators, ModelMismatch, Sensors, WheelFriction
 from .controllers import LPD, Controller, make_controller
-from .discrete import DESIGNS, Design, DiscreteObserver, check_Ts, discrete_observer
-from .errors import ParameterError, SimulationError, check_choice, check_positive
+from .discrete import (
+    DESIGNS,
+    Design,
+    DiscreteObserver,
+    channel_plant,
+    check_Ts,
+    discrete_observer,
+)
+from .errors import (
+    ParameterError,
+    SimulationError,
+    UnstableLoopError,
+    check_choice,
+    check_positive,
+)
 from .lti import observer_ss
 from .model import coriolis_matrix, input_matrix, input_matrix_inv
 from .observers import Observer
@@ -63,11 +78,20 @@ from .simulate import AdditiveDisturbance, Reference, Signal
 from .symbolic import derive
 
 __all__ = [
+    "PD_SOURCES",
+    "ChannelLoopStability",
+    "LoopStability",
+    "PdSource",
     "SampledResult",
+    "check_pd_on",
+    "estimate_maps",
+    "largest_stable_Ts",
     "plant_forces",
     "run_sampled",
+    "sampled_loop_stability",
     "simulate_sampled",
     "simulate_sampled_channel",
+    "unstable_loop_error",
 ]
 
 Array = NDArray[np.float64]
@@ -351,9 +375,14 @@ class _Bank:
     parts: tuple[DiscreteObserver, ...]
 
 
-def _bank(obs: Observer, design: Design, Ts: float, y0: Array) -> _Bank:
+def _bank(
+    obs: Observer, design: Design, Ts: float, y0: Array, allow_unstable: bool = False
+) -> _Bank:
     parts = tuple(
-        discrete_observer(obs.name, obs.wo, Ts, design, obs.params, c) for c in obs.channels
+        discrete_observer(
+            obs.name, obs.wo, Ts, design, obs.params, c, allow_unstable=allow_unstable
+        )
+        for c in obs.channels
     )
     mats = [tuple(np.asarray(m, dtype=float) for m in (p.sys.A, p.sys.B, p.sys.C, p.sys.D))
             for p in parts]  # fmt: skip
@@ -385,6 +414,409 @@ def _bank(obs: Observer, design: Design, Ts: float, y0: Array) -> _Bank:
         D_tau=np.array([m[3][0, 1] for m in mats]),
         z0=np.concatenate(z0),
         parts=parts,
+    )
+
+
+# --- what the PD is fed --------------------------------------------------------------------------
+
+PdSource = Literal["measured", "estimated"]
+#: What the PD acts on: the measured posture and velocity, or the observer's estimates (TESO).
+PD_SOURCES: tuple[PdSource, ...] = ("measured", "estimated")
+
+
+def check_pd_on(pd_on: object, observer: str, design: str) -> PdSource:
+    """Validate ``pd_on`` for ``observer`` and ``design``; return it.
+
+    ``"estimated"`` feeds the PD with the observer's q^ and q'^, so it needs an observer that
+    estimates both (TESO; RESO and SESO estimate q' and F only) and an estimate available before
+    tau[k] is computed (every design but Tustin, whose x^[k] depends on tau[k]).
+    """
+    value = check_choice("pd_on", pd_on, PD_SOURCES)
+    if value == "estimated" and observer != "teso":
+        raise ParameterError(
+            f"`pd_on` = 'estimated' feeds the PD with the observer's q^ and q'^; only TESO "
+            f"estimates both ({observer.upper()} estimates q' and F, not q): use `pd_on` = "
+            "'measured' or `observer` = 'teso'"
+        )
+    if value == "estimated" and design == "tustin":
+        raise ParameterError(
+            "`pd_on` = 'estimated' needs x^[k] before tau[k]; Tustin's estimate depends on "
+            "tau[k] (an algebraic loop through the PD): use `design` 'current', 'predictive', "
+            "'zoh' or 'euler'"
+        )
+    return value  # type: ignore[return-value]
+
+
+def estimate_maps(parts: tuple[DiscreteObserver, ...], design: Design) -> tuple[Array, Array]:
+    """TESO's estimates at sample k as (E, E_y): x^_i[k] of every channel = E[i] z[k] + E_y[i] y[k].
+
+    ``i`` runs over (q^, q'^, -F^/M); ``z`` is the bank's stacked state (channels in order).
+    ZOH and Euler keep the continuous realization's coordinates, the estimates themselves; the
+    predictive form's state is the prediction xbar[k], which is its estimate at k; the current form
+    corrects it with y[k]: x^[k] = xbar[k] + ell (y[k] - xbar_1[k]) (gains of the design).
+    """
+    if design == "tustin" or any(p.observer != "teso" for p in parts):
+        raise ParameterError("`estimate_maps` takes TESO observers of a design other than Tustin")
+    nz = sum(p.sys.nstates for p in parts)
+    E = np.zeros((3, len(parts), nz))
+    E_y = np.zeros((3, len(parts)))
+    off = 0
+    for j, p in enumerate(parts):
+        E[:, j, off : off + 3] = np.eye(3)
+        if design == "current":
+            ell = np.array([p.gains[f"ell_{i}"] for i in (1, 2, 3)])
+            E[:, j, off] -= ell
+            E_y[:, j] = ell
+        off += p.sys.nstates
+    return E, E_y
+
+
+# --- stability of the linearized sampled loop ----------------------------------------------------
+
+C128 = NDArray[np.complex128]
+
+
+@dataclass(frozen=True)
+class ChannelLoopStability:
+    """The linearized sampled loop of one channel.
+
+    Attributes
+    ----------
+    channel
+        ``"x"``, ``"y"`` or ``"theta"``.
+    A
+        Closed-loop matrix s[k+1] = A s[k] over s = [q, q', observer state, velocity-filter state
+        (filtered velocity), the d commands in flight (delay), the previous force (Tustin with
+        ``algebraic="delay"``)].
+    poles
+        Eigenvalues of ``A``.
+    spectral_radius
+        max |pole| (< 1: stable).
+    observer_poles, observer_spectral_radius
+        Poles of the discrete observer alone and their largest modulus.
+    damping
+        The channel's C_jj q' damping used, in N s/m (N m s for theta).
+    """
+
+    channel: Channel
+    A: Array = field(repr=False)
+    poles: C128 = field(repr=False)
+    spectral_radius: float
+    observer_poles: C128 = field(repr=False)
+    observer_spectral_radius: float
+    damping: float
+
+    def __post_init__(self) -> None:
+        check_choice("channel", self.channel, CHANNELS)
+        n = self.A.shape[0]
+        if self.A.shape != (n, n) or self.poles.shape != (n,):
+            raise ParameterError(f"`A` must be square and `poles` hold its {n} eigenvalues")
+        for name in ("A", "poles", "observer_poles"):
+            arr = np.array(getattr(self, name))
+            arr.flags.writeable = False
+            object.__setattr__(self, name, arr)
+
+    @property
+    def stable(self) -> bool:
+        """Every closed-loop pole strictly inside the unit circle."""
+        return self.spectral_radius < 1.0
+
+
+@dataclass(frozen=True)
+class LoopStability:
+    """The sampled loop linearized at the nominal robot at rest, per channel.
+
+    Attributes
+    ----------
+    observer, wo, design
+        The observer, its bandwidth in rad/s and the discrete design.
+    controller, kp, kd
+        The controller's name and its gains at e = e' = 0 per channel (the NPD's linearization).
+    Ts, delay_samples
+        Sample time in s and transport delay in samples.
+    pd_on
+        What the PD acts on (``"measured"`` or ``"estimated"``).
+    channels
+        One :class:`ChannelLoopStability` per channel.
+    """
+
+    observer: str
+    wo: float
+    design: Design
+    controller: str
+    kp: tuple[float, ...]
+    kd: tuple[float, ...]
+    Ts: float
+    delay_samples: int
+    pd_on: str
+    channels: tuple[ChannelLoopStability, ...]
+
+    def __post_init__(self) -> None:
+        check_choice("design", self.design, DESIGNS)
+        check_choice("pd_on", self.pd_on, PD_SOURCES)
+        if not self.channels or not all(isinstance(c, ChannelLoopStability) for c in self.channels):
+            raise ParameterError("`channels` must be a non-empty tuple of ChannelLoopStability")
+
+    @property
+    def spectral_radius(self) -> float:
+        """The largest closed-loop |pole| over the channels."""
+        return max(c.spectral_radius for c in self.channels)
+
+    @property
+    def stable(self) -> bool:
+        """Every channel's loop is stable."""
+        return all(c.stable for c in self.channels)
+
+    @property
+    def worst(self) -> ChannelLoopStability:
+        """The channel with the largest spectral radius."""
+        return max(self.channels, key=lambda c: c.spectral_radius)
+
+
+def _damped_plant_zoh(params: RobotParams, channel: Channel, c: float, Ts: float):
+    """ZOH samples of M_j q'' + c q' = tau (channel_plant with F = c q' closed), (Ad, Bd)."""
+    cont = channel_plant(None, params, channel)  # inputs [tau, F], states [q, q']
+    A, B = np.asarray(cont.A, dtype=float), np.asarray(cont.B, dtype=float)
+    damped = ct.ss(A + c * np.outer(B[:, 1], [0.0, 1.0]), B[:, :1], np.eye(2), np.zeros((2, 1)))
+    d = ct.sample_system(damped, Ts, method="zoh")
+    return np.asarray(d.A, dtype=float), np.asarray(d.B, dtype=float)[:, 0]
+
+
+def _channel_loop_matrix(
+    part: DiscreteObserver,
+    plant_zoh: tuple[Array, Array],
+    M: float,
+    kp: float,
+    kd: float,
+    filt: tuple[Array, Array, Array, float] | None,
+    d: int,
+    known: bool,
+    algebraic: str,
+    est: tuple[Array, Array] | None,
+) -> Array:
+    """s[k+1] = A s[k] of one channel, in the order of the steps of :func:`_loop`.
+
+    Every signal of a sample is a row over s (a linear functional), built as the loop computes it.
+    """
+    Ao, Bo, Co, Do = (np.asarray(m, dtype=float) for m in (part.sys.A, part.sys.B, part.sys.C,
+                                                           part.sys.D))  # fmt: skip
+    no = Ao.shape[0]
+    nf = 0 if filt is None else 2
+    Dt = float(Do[0, 1])
+    use_prev = algebraic == "delay" and Dt != 0.0 and not (known and d > 0)
+    n = 2 + no + nf + d + int(use_prev)
+    eye = np.eye(n)
+    iz, if_, ib = 2, 2 + no, 2 + no + nf  # first observer, filter and buffer indices
+    Z = eye[iz : iz + no]
+    q, v = eye[0], eye[1]
+    if filt is None:
+        v_m = v
+    else:
+        Af, Bf, Cf, Df = filt
+        Xf = eye[if_ : if_ + 2]
+        v_m = Cf @ Xf + Df * q
+    y = q if part.observer == "teso" else v_m
+    if est is None:
+        q_pd, v_pd = q, v_m
+    else:
+        E, E_y = est  # rows (3, no), (3,) of this channel
+        q_pd, v_pd = E[0] @ Z + E_y[0] * y, E[1] @ Z + E_y[1] * y
+    base = -M * (kp * q_pd + kd * v_pd)
+    F0 = Co[0] @ Z + Do[0, 0] * y
+    b_last = eye[ib + d - 1] if d > 0 else None
+    if known and d > 0:
+        tau_obs = b_last
+        tau = base + F0 + Dt * b_last
+    elif algebraic == "solve":
+        tau = (base + F0) / (1.0 - Dt)
+        tau_obs = tau
+    else:
+        tau = base + F0 + (Dt * eye[n - 1] if use_prev else 0.0)
+        tau_obs = tau
+    ua = tau if d == 0 else b_last
+    Ad, Bd = plant_zoh
+    A = np.zeros((n, n))
+    A[:2] = Ad @ eye[:2] + np.outer(Bd, ua)
+    A[iz : iz + no] = Ao @ Z + np.outer(Bo[:, 0], y) + np.outer(Bo[:, 1], tau_obs)
+    if filt is not None:
+        A[if_ : if_ + 2] = Af @ Xf + np.outer(Bf, q)
+    if d > 0:
+        A[ib] = tau
+        A[ib + 1 : ib + d] = eye[ib : ib + d - 1]
+    if use_prev:
+        A[n - 1] = tau_obs
+    return A
+
+
+def sampled_loop_stability(
+    observer: Observer | str,
+    controller: Controller | str,
+    Ts: float,
+    *,
+    design: Design = "current",
+    sensors: Sensors | None = None,
+    actuators: Actuators | None = None,
+    algebraic: Literal["solve", "delay"] = "solve",
+    pd_on: PdSource = "measured",
+    damping: ArrayLike | None = None,
+) -> LoopStability:
+    """Poles of the sampled loop of each channel, linearized at the nominal robot at rest.
+
+    Per channel: the ZOH samples of M_j q'' + C_jj q' = tau (:func:`omr_freq.discrete.channel_plant`
+    with F = C_jj q' closed, sampled by python-control), the discrete observer of the run
+    (:func:`omr_freq.discrete.discrete_observer`), the velocity filter of ``sensors``, the
+    controller's gains at e = e' = 0 (an NPD's linearization), the transport delay and the
+    observer's force input of ``actuators``; the order of the steps is that of the run. Without
+    noise, friction, saturation and mismatch the robot's channels decouple at rest (C(0) is
+    diagonal and u = B^-1 tau is exact), so this is the run's loop for small errors; mismatch,
+    friction and saturation are not in it.
+
+    Parameters
+    ----------
+    observer
+        An :class:`~omr_freq.observers.Observer` (its channels, ``wo`` and nominal model) or a
+        name (the three channels of the nominal robot).
+    controller
+        ``LPD`` / ``NPD`` or a name.
+    Ts
+        Sample time in s.
+    design, sensors, actuators, algebraic, pd_on
+        As for :func:`simulate_sampled`.
+    damping
+        C_jj of each channel (default: the nominal robot's diag C(0)); 0 for a channel whose
+        total disturbance is a given signal.
+
+    Returns
+    -------
+    LoopStability
+    """
+    obs = observer if isinstance(observer, Observer) else Observer(check_choice(
+        "observer", observer, OBSERVERS))  # fmt: skip
+    ctrl = make_controller(controller)
+    Ts = check_Ts(Ts)
+    check_choice("design", design, DESIGNS)
+    check_choice("algebraic", algebraic, ("solve", "delay"))
+    sensors = Sensors() if sensors is None else sensors
+    actuators = Actuators() if actuators is None else actuators
+    pd_on = check_pd_on(pd_on, obs.name, design)
+    nc = len(obs.channels)
+    idx = [CHANNELS.index(c) for c in obs.channels]
+    c_nom = np.diag(coriolis_matrix(obs.params, 0.0))[idx]
+    c_all = c_nom if damping is None else _vector("damping", damping, nc, "N s/m")
+    filt = sensors.filter_matrices(Ts) if sensors.velocity == "filtered" else None
+    kp, kd = (np.broadcast_to(np.asarray(g, dtype=float), (nc,))
+              for g in ctrl.gains(np.zeros(nc), np.zeros(nc)))  # fmt: skip
+    d = actuators.delay_samples
+    known = actuators.observer_input == "applied"
+    out: list[ChannelLoopStability] = []
+    done: dict[tuple[float, ...], ChannelLoopStability] = {}
+    for j, ch in enumerate(obs.channels):
+        key = (float(obs.M[j]), float(c_all[j]), float(kp[j]), float(kd[j]))
+        if key in done:  # x and y of the robot: the same loop
+            out.append(replace(done[key], channel=ch))
+            continue
+        part = discrete_observer(obs.name, obs.wo, Ts, design, obs.params, ch, allow_unstable=True)
+        est = None
+        if pd_on == "estimated":
+            E, E_y = estimate_maps((part,), design)
+            est = (E[:, 0], E_y[:, 0])
+        A = _channel_loop_matrix(
+            part, _damped_plant_zoh(obs.params, ch, key[1], Ts), key[0], key[2], key[3], filt, d,
+            known, algebraic, est,
+        )  # fmt: skip
+        poles = np.linalg.eigvals(A)
+        done[key] = ChannelLoopStability(
+            channel=ch,
+            A=A,
+            poles=poles,
+            spectral_radius=float(np.max(np.abs(poles))),
+            observer_poles=part.poles,
+            observer_spectral_radius=part.spectral_radius,
+            damping=key[1],
+        )
+        out.append(done[key])
+    return LoopStability(
+        observer=obs.name, wo=obs.wo, design=design, controller=ctrl.name,
+        kp=tuple(float(v) for v in kp), kd=tuple(float(v) for v in kd), Ts=Ts, delay_samples=d,
+        pd_on=pd_on, channels=tuple(out),
+    )  # fmt: skip
+
+
+def largest_stable_Ts(
+    observer: Observer | str,
+    controller: Controller | str,
+    *,
+    upper: float = 1.0,
+    lower: float = 1e-4,
+    rtol: float = 1e-3,
+    **kwargs: object,
+) -> float | None:
+    """The sample time at which the linearized loop first loses stability as Ts grows.
+
+    :func:`sampled_loop_stability` (``kwargs`` go to it) on 25 log-spaced sample times from
+    ``lower`` to ``upper``; between the last stable and the first unstable one, bisection to a
+    relative width ``rtol``. A Ts at which the loop cannot be built (a velocity filter above
+    Nyquist) counts as unstable.
+
+    Returns
+    -------
+    float or None
+        The largest Ts (s) found stable below the first unstable one (within ``rtol``; every grid
+        point below it is stable); ``upper`` if the whole grid is stable; None if ``lower`` is not.
+    """
+    lower = check_positive("lower", lower, "s")
+    upper = check_positive("upper", upper, "s")
+    if upper <= lower:
+        raise ParameterError(f"`upper` = {upper!r} s must exceed `lower` = {lower!r} s")
+
+    def stable_at(Ts: float) -> bool:
+        try:
+            return sampled_loop_stability(observer, controller, Ts, **kwargs).stable  # type: ignore[arg-type]
+        except ParameterError as exc:
+            if "`Ts`" in str(exc) or "Nyquist" in str(exc):
+                return False
+            raise
+
+    grid = np.geomspace(lower, upper, 25)
+    if not stable_at(float(grid[0])):
+        return None
+    lo = hi = None
+    for a, b in itertools.pairwise(grid):
+        if not stable_at(float(b)):
+            lo, hi = float(a), float(b)
+            break
+    if lo is None or hi is None:
+        return upper
+    while hi - lo > rtol * lo:
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if stable_at(mid) else (lo, mid)
+    return lo
+
+
+def unstable_loop_error(stability: LoopStability, **kwargs: object) -> UnstableLoopError:
+    """The :class:`~omr_freq.errors.UnstableLoopError` of an unstable ``stability``, with the
+    largest stable Ts below ``stability.Ts`` (``kwargs``: the observer, controller and options of
+    :func:`largest_stable_Ts`)."""
+    s, w = stability, stability.worst
+    lower = min(1e-4, s.Ts / 10.0)
+    Ts_max = largest_stable_Ts(upper=s.Ts, lower=lower, **kwargs)  # type: ignore[arg-type]
+    gains = ", ".join(f"{a:g}/{b:g}" for a, b in sorted(set(zip(s.kp, s.kd, strict=True))))
+    hint = (
+        f"the largest stable `Ts` is {Ts_max:.3g} s: lower `Ts` below it"
+        if Ts_max is not None
+        else f"no `Ts` down to {lower:g} s is stable: check the gains and the delay"
+    )
+    return UnstableLoopError(
+        f"the sampled loop is unstable at `Ts` = {s.Ts:g} s: {s.observer.upper()} (`wo` = "
+        f"{s.wo:g} rad/s, {s.design} design) with {s.controller.upper()} (kp/kd = {gains} at "
+        f"e = 0, PD on the {s.pd_on} states), delay {s.delay_samples} samples; linearized at the "
+        f"nominal robot, channel {w.channel} has spectral radius {w.spectral_radius:.4g} > 1 "
+        f"(observer alone {w.observer_spectral_radius:.4g}); {hint}, or pass "
+        "`allow_unstable=True` to run it anyway",
+        Ts=s.Ts,
+        wo=s.wo,
+        spectral_radius=s.spectral_radius,
+        largest_stable_Ts=Ts_max,
     )
 
 
@@ -477,6 +909,11 @@ class SampledResult:
         Accepted DOP853 steps over the run.
     label
         Free text (a scenario name).
+    pd_on
+        What the PD acted on: the ``"measured"`` posture and velocity, or TESO's ``"estimated"``
+        q^ and q'^.
+    stability
+        The linearized loop's poles (:func:`sampled_loop_stability`), checked before the run.
     """
 
     t: Array
@@ -515,6 +952,8 @@ class SampledResult:
     seed: int = 0
     n_steps: int = 0
     label: str = ""
+    pd_on: PdSource = "measured"
+    stability: LoopStability | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         n, nc = self.t.shape[0], len(self.channels)
@@ -532,6 +971,11 @@ class SampledResult:
             v = getattr(self, f)
             if isinstance(v, np.ndarray):
                 v.setflags(write=False)
+
+    @property
+    def stable(self) -> bool | None:
+        """Whether the linearized sampled loop is stable (None if it was not checked)."""
+        return None if self.stability is None else self.stability.stable
 
     @property
     def is_robot(self) -> bool:
@@ -696,6 +1140,21 @@ def _check_common(
     return observer, ctrl, Ts
 
 
+def _checked_stability(
+    observer: Observer,
+    controller: Controller,
+    Ts: float,
+    allow_unstable: bool,
+    **opts: object,
+) -> LoopStability:
+    """The loop's :class:`LoopStability`; an unstable loop is refused before it runs (it would
+    give numbers, not an error) unless ``allow_unstable``."""
+    stability = sampled_loop_stability(observer, controller, Ts, **opts)  # type: ignore[arg-type]
+    if not stability.stable and not allow_unstable:
+        raise unstable_loop_error(stability, observer=observer, controller=controller, **opts)
+    return stability
+
+
 def _loop(
     *,
     observer: Observer,
@@ -719,10 +1178,18 @@ def _loop(
     state_bound: float,
     max_steps: int,
     label: str,
+    pd_on: PdSource,
+    allow_unstable: bool,
+    damping: Array,
 ) -> SampledResult:
     nc = len(observer.channels)
     robot = nc == 3
     N = _n_samples(duration, Ts)
+    pd_on = check_pd_on(pd_on, observer.name, design)
+    stability = _checked_stability(
+        observer, controller, Ts, allow_unstable, design=design, sensors=sensors,
+        actuators=actuators, algebraic=algebraic, pd_on=pd_on, damping=damping,
+    )  # fmt: skip
     t = np.arange(N + 1) * Ts
     ref = [np.broadcast_to(np.asarray(a, dtype=float), (nc, N + 1)).T for a in reference(t)]
     qd, qd_dot, qd_ddot = (np.ascontiguousarray(a) for a in ref)
@@ -749,9 +1216,12 @@ def _loop(
         v_m0 = Cf @ xf + Df * q_m0
     else:
         v_m0 = x0[nc:] + noise.n_v[0]
-    bank = _bank(observer, design, Ts, q_m0 if teso else v_m0)
+    bank = _bank(observer, design, Ts, q_m0 if teso else v_m0, allow_unstable)
     A_o, By, Bt, C_o, Dy, Dt = bank.A, bank.B_y, bank.B_tau, bank.C, bank.D_y, bank.D_tau
     z = bank.z0.copy()
+    pd_estimated = pd_on == "estimated"
+    if pd_estimated:
+        E_hat, E_hat_y = estimate_maps(bank.parts, design)
 
     limit = actuators.u_limit_v
     d = actuators.delay_samples
@@ -787,7 +1257,11 @@ def _loop(
         else:
             v_m = v + noise.n_v[k]
         y = q_m if teso else v_m
-        e_m, ed_m = q_m - qd[k], v_m - qd_dot[k]
+        if pd_estimated:  # TESO's q^[k], q'^[k] instead of the measurements
+            e_m = E_hat[0] @ z + E_hat_y[0] * y - qd[k]
+            ed_m = E_hat[1] @ z + E_hat_y[1] * y - qd_dot[k]
+        else:
+            e_m, ed_m = q_m - qd[k], v_m - qd_dot[k]
         kp, kd = controller.gains(e_m, ed_m)
         base = M_nom * (qd_ddot[k] - kp * e_m - kd * ed_m)
         F0 = C_o @ z + Dy * y
@@ -911,6 +1385,8 @@ def _loop(
         seed=int(seed),
         n_steps=n_steps,
         label=label,
+        pd_on=pd_on,
+        stability=stability,
     )
 
 
@@ -937,6 +1413,8 @@ def simulate_sampled(
     max_steps: int = 100_000,
     label: str = "",
     lpd_default: LPD | None = None,
+    pd_on: PdSource = "measured",
+    allow_unstable: bool = False,
 ) -> SampledResult:
     """The robot of Eq. (1) under a discrete observer and controller at sample time ``Ts``.
 
@@ -945,35 +1423,30 @@ def simulate_sampled(
     observer
         An :class:`~omr_freq.observers.Observer` of the three channels (name, ``wo``, initial
         estimates; its ``params`` are the nominal model of observer and controller), or a name.
-    controller
-        ``LPD`` / ``NPD`` instance or a name for :func:`~omr_freq.controllers.make_controller`.
-    reference
-        qd(t) (:class:`~omr_freq.simulate.Reference`), evaluated at the samples.
-    duration
-        Final time in s, a whole number of samples.
-    Ts
-        Sample time in s (default 10 ms).
+    controller, reference
+        ``LPD`` / ``NPD`` or a name (:func:`~omr_freq.controllers.make_controller`); qd(t)
+        (:class:`~omr_freq.simulate.Reference`), evaluated at the samples.
+    duration, Ts
+        Final time in s (a whole number of samples) and sample time in s (default 10 ms).
     design
-        Discrete observer: ``"current"`` (default), ``"predictive"``, ``"zoh"``, ``"euler"``,
-        ``"tustin"`` (:func:`omr_freq.discrete.discrete_observer`).
+        Discrete observer (:func:`omr_freq.discrete.discrete_observer`; default ``"current"``).
     q0, q_dot0
         Initial posture (m, m, rad) and velocity of the robot.
     disturbance
         Additive unknown disturbance d(t) (Sine, Ramp, or piecewise constant signals).
     sensors, actuators, friction, mismatch
         The robot as built (:mod:`omr_freq.actuation`); defaults are ideal.
-    seed
-        Seed of the pre-sampled noise.
-    algebraic
-        Tustin's tau feedthrough: ``"solve"`` the loop, or ``"delay"`` it by one sample.
-    rtol, atol, max_steps
-        DOP853 tolerances between samples and its step budget per interval.
-    state_bound
-        Largest |state| accepted before the run is declared diverged.
-    label
-        Stored in the result.
-    lpd_default
-        What ``controller="lpd"`` means (default the simulation LPD).
+    seed, algebraic
+        Seed of the pre-sampled noise; Tustin's tau feedthrough: ``"solve"`` the loop, or
+        ``"delay"`` it by one sample.
+    rtol, atol, max_steps, state_bound
+        DOP853 tolerances between samples, its step budget per interval, and the largest
+        |state| accepted before the run is declared diverged.
+    label, lpd_default
+        Stored in the result; what ``controller="lpd"`` means (default the simulation LPD).
+    pd_on, allow_unstable
+        The PD on the ``"measured"`` posture and velocity, or on TESO's ``"estimated"`` ones;
+        run a loop whose linearization (:func:`sampled_loop_stability`) is unstable.
 
     Returns
     -------
@@ -982,7 +1455,8 @@ def simulate_sampled(
     Raises
     ------
     ParameterError
-        Bad input (names the argument, its value and the fix).
+        Bad input (names the argument, its value and the fix); an unstable loop without
+        ``allow_unstable`` (:class:`~omr_freq.errors.UnstableLoopError`).
     SimulationError
         Divergence or integrator failure, with the time.
     """
@@ -1013,7 +1487,8 @@ def simulate_sampled(
         x0=x0, P=_pack_robot(plant, friction), signals=signals, plant=plant, sensors=sensors,
         actuators=actuators, friction=friction, mismatch=mismatch, algebraic=algebraic,
         seed=int(seed), rtol=float(rtol), atol=float(atol), state_bound=float(state_bound),
-        max_steps=int(max_steps), label=label,
+        max_steps=int(max_steps), label=label, pd_on=pd_on, allow_unstable=bool(allow_unstable),
+        damping=np.diag(coriolis_matrix(obs.params, 0.0)),
     )  # fmt: skip
 
 
@@ -1042,13 +1517,16 @@ def simulate_sampled_channel(
     max_steps: int = 100_000,
     label: str = "",
     lpd_default: LPD | None = None,
+    pd_on: PdSource = "measured",
+    allow_unstable: bool = False,
 ) -> SampledResult:
     """One channel alone (Sec. 4.2), M_j q'' + F = tau, with the force held over each sample.
 
     Parameters are those of :func:`simulate_sampled`, and (as in
     :func:`omr_freq.simulate.simulate_channel`) ``disturbance`` the given signal, ``total``
     ``"given"`` (F is the signal) or ``"coupled"`` (F = C_jj q' + signal), ``channel``, ``x0``,
-    ``x_dot0``. There are no wheels: no saturation or friction; the held signal is tau.
+    ``x_dot0``. There are no wheels: no saturation or friction; the held signal is tau. The
+    stability check takes the channel's damping C_jj for ``"coupled"``, none for ``"given"``.
     """
     check_choice("channel", channel, CHANNELS)
     check_choice("total", total, ("given", "coupled"))
@@ -1064,6 +1542,7 @@ def simulate_sampled_channel(
     if disturbance is not None and not isinstance(disturbance, Signal):
         raise ParameterError(f"`disturbance` must be a Signal or None, got {disturbance!r}")
     plant = mismatch.apply(obs.params)
+    c_jj = coriolis_matrix(obs.params, 0.0)[CHANNELS.index(channel), CHANNELS.index(channel)]
     x = np.array([_vector("x0", [x0], 1, "m")[0], _vector("x_dot0", [x_dot0], 1, "m/s")[0]])
     return _loop(
         observer=obs, controller=ctrl, reference=reference, duration=T, Ts=Ts, design=design,
@@ -1071,6 +1550,8 @@ def simulate_sampled_channel(
         plant=plant, sensors=sensors, actuators=actuators, friction=WheelFriction(),
         mismatch=mismatch, algebraic=algebraic, seed=int(seed), rtol=float(rtol),
         atol=float(atol), state_bound=float(state_bound), max_steps=int(max_steps), label=label,
+        pd_on=pd_on, allow_unstable=bool(allow_unstable),
+        damping=np.array([c_jj if total == "coupled" else 0.0]),
     )  # fmt: skip
 
 
@@ -1090,12 +1571,15 @@ def run_sampled(
     algebraic: Literal["solve", "delay"] = "solve",
     rtol: float = 1e-9,
     atol: float = 1e-12,
+    pd_on: PdSource = "measured",
+    allow_unstable: bool = False,
 ) -> SampledResult:
     """A scenario of :mod:`omr_freq.scenarios` (a name or a Scenario), sampled.
 
     ``observer`` / ``controller`` default to the scenario's (``"lpd"`` means the scenario's LPD);
     ``duration`` shortens or lengthens the run; a random disturbance is drawn from ``seed`` as well.
-    Channel scenarios take no friction and no saturation.
+    Channel scenarios take no friction and no saturation. ``pd_on`` and ``allow_unstable`` as
+    for :func:`simulate_sampled`.
     """
     if isinstance(sc, str):
         check_choice("scenario", sc, SCENARIO_NAMES)
@@ -1110,7 +1594,8 @@ def run_sampled(
     T = sc.duration if duration is None else duration
     common = dict(
         duration=T, Ts=Ts, design=design, sensors=sensors, mismatch=mismatch, seed=seed,
-        algebraic=algebraic, rtol=rtol, atol=atol, label=sc.name,
+        algebraic=algebraic, rtol=rtol, atol=atol, label=sc.name, pd_on=pd_on,
+        allow_unstable=allow_unstable,
     )  # fmt: skip
     if sc.model == "robot":
         dist = sc.disturbance

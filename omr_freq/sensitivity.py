@@ -42,9 +42,15 @@ from .actuation import (
 )
 from .controllers import make_controller
 from .discrete import DESIGNS, Design, check_Ts
-from .errors import ParameterError, SimulationError, check_choice, check_positive
+from .errors import (
+    ParameterError,
+    SimulationError,
+    UnstableLoopError,
+    check_choice,
+    check_positive,
+)
 from .params import OBSERVERS
-from .sampled import SampledResult, run_sampled
+from .sampled import PdSource, SampledResult, run_sampled
 from .scenarios import SCENARIO_NAMES
 from .scenarios import scenario as get_scenario
 
@@ -210,6 +216,8 @@ def run_real(
     mismatch: ModelMismatch = _DEFAULT,
     seed: int = 0,
     duration: float | None = None,
+    pd_on: PdSource = "measured",
+    allow_unstable: bool = False,
 ) -> SampledResult:
     """Run a scenario sampled, noisy, saturated, with friction and mismatch, in one call.
 
@@ -232,6 +240,9 @@ def run_real(
         Noise seed (and the seed of a random disturbance).
     duration
         Override the scenario's duration in s.
+    pd_on, allow_unstable
+        As for :func:`omr_freq.sampled.simulate_sampled` (the PD on TESO's estimates; run a loop
+        whose linearization is unstable instead of refusing it).
 
     Returns
     -------
@@ -262,7 +273,10 @@ def run_real(
         mismatch=REALISTIC_MISMATCH if mismatch is _DEFAULT else mismatch,
         seed=seed,
     )
-    return run_config(scenario_name, observer, controller, cfg, duration=duration)
+    return run_config(
+        scenario_name, observer, controller, cfg, duration=duration, pd_on=pd_on,
+        allow_unstable=allow_unstable,
+    )  # fmt: skip
 
 
 def run_config(
@@ -272,8 +286,13 @@ def run_config(
     config: RealConfig,
     *,
     duration: float | None = None,
+    pd_on: PdSource = "measured",
+    allow_unstable: bool = False,
 ) -> SampledResult:
-    """Run a scenario with a :class:`RealConfig` (what :func:`run_real` and :func:`sweep` call)."""
+    """Run a scenario with a :class:`RealConfig` (what :func:`run_real` and :func:`sweep` call).
+
+    ``pd_on`` and ``allow_unstable`` as for :func:`omr_freq.sampled.simulate_sampled`.
+    """
     if not isinstance(config, RealConfig):
         raise ParameterError(f"`config` must be a RealConfig, got {config!r}")
     check_choice("scenario", scenario_name, SCENARIO_NAMES)
@@ -292,6 +311,8 @@ def run_config(
         mismatch=config.mismatch,
         seed=config.seed,
         duration=duration,
+        pd_on=pd_on,
+        allow_unstable=allow_unstable,
     )
 
 
@@ -328,17 +349,22 @@ class Sweep:
     index_names
         :data:`INDICES`.
     indices
-        ``(n_pairs, n_values, n_indices)``; NaN where the run diverged (see :attr:`diverged`).
+        ``(n_pairs, n_values, n_indices)``; NaN where the run diverged or was refused as unstable
+        (see :attr:`diverged`, :attr:`unstable`).
     saturation_fraction
         Largest per-wheel fraction of clipped samples, ``(n_pairs, n_values)`` (0 for a channel).
     diverged
         ``(n_pairs, n_values)`` bool: the run raised a SimulationError.
     messages
-        The error message of each diverged run ("" otherwise), ``[pair][value]``.
+        The error message of each diverged or refused run ("" otherwise), ``[pair][value]``.
     base
         The configuration the sweep varies from.
     duration
         Run length in s.
+    unstable
+        ``(n_pairs, n_values)`` bool: the linearized sampled loop is unstable, so the run was
+        refused (:class:`~omr_freq.errors.UnstableLoopError`) rather than reported as numbers.
+        None (the default) means none was.
     """
 
     parameter: str
@@ -353,16 +379,26 @@ class Sweep:
     messages: tuple[tuple[str, ...], ...]
     base: RealConfig
     duration: float
+    unstable: NDArray[np.bool_] | None = None
 
     def __post_init__(self) -> None:
         check_choice("parameter", self.parameter, SWEEP_PARAMETERS)
         shape = (len(self.pairs), self.values.size)
+        if self.unstable is None:
+            object.__setattr__(self, "unstable", np.zeros(shape, dtype=bool))
         if self.indices.shape != (*shape, len(self.index_names)):
             raise ParameterError(f"`indices` must have shape {(*shape, len(self.index_names))}")
-        if self.diverged.shape != shape or self.saturation_fraction.shape != shape:
-            raise ParameterError(f"`diverged` and `saturation_fraction` must have shape {shape}")
-        for a in (self.values, self.indices, self.saturation_fraction, self.diverged):
-            a.setflags(write=False)
+        if (
+            self.diverged.shape != shape
+            or self.saturation_fraction.shape != shape
+            or self.unstable.shape != shape  # type: ignore[union-attr]
+        ):
+            raise ParameterError(
+                f"`diverged`, `unstable` and `saturation_fraction` must have shape {shape}"
+            )
+        for a in (self.values, self.indices, self.saturation_fraction, self.diverged,
+                  self.unstable):  # fmt: skip
+            a.setflags(write=False)  # type: ignore[union-attr]
 
     def index(self, name: str, pair: tuple[str, str] | int = 0) -> Array:
         """One index along the sweep for one pair (by position or (observer, controller))."""
@@ -394,18 +430,21 @@ class Sweep:
         return "\n".join(lines)
 
 
-def _task(args: tuple) -> tuple[list[float], float, str]:
-    """One run of a sweep (module level, so a process pool can pickle it)."""
+def _task(args: tuple) -> tuple[list[float], float, str, bool]:
+    """One run of a sweep (module level, so a process pool can pickle it): indices, saturation,
+    message, refused as unstable."""
     scenario_name, observer, controller, config, duration = args
     try:
         r = run_config(scenario_name, observer, controller, config, duration=duration)
+    except UnstableLoopError as exc:
+        return [math.nan] * len(INDICES), math.nan, str(exc), True
     except SimulationError as exc:
-        return [math.nan] * len(INDICES), math.nan, str(exc)
+        return [math.nan] * len(INDICES), math.nan, str(exc), False
     ind = r.tracking_indices()
     names = INDICES if r.is_robot else tuple(f"{k}_{r.channels[0]}" for k in ("iae", "mae"))
     vals = [ind[n] for n in names] + [math.nan] * (len(INDICES) - len(names))
     sat = float(r.saturation_fraction.max()) if r.is_robot else 0.0
-    return vals, sat, ""
+    return vals, sat, "", False
 
 
 def sweep(
@@ -440,7 +479,8 @@ def sweep(
     Returns
     -------
     Sweep
-        A diverging run is recorded (NaN indices, ``diverged`` True, its message), not raised.
+        A diverging run is recorded (NaN indices, ``diverged`` True, its message), not raised;
+        so is a run refused because its linearized loop is unstable (``unstable`` True).
     """
     check_choice("parameter", parameter, SWEEP_PARAMETERS)
     check_choice("scenario", scenario, SCENARIO_NAMES)
@@ -470,6 +510,7 @@ def sweep(
     ind = np.array([r[0] for r in results], dtype=float).reshape(n_p, n_v, len(INDICES))
     sat = np.array([r[1] for r in results], dtype=float).reshape(n_p, n_v)
     msgs = [r[2] for r in results]
+    refused = np.array([r[3] for r in results], dtype=bool).reshape(n_p, n_v)
     return Sweep(
         parameter=parameter,
         unit=_UNITS[parameter],
@@ -479,10 +520,11 @@ def sweep(
         index_names=INDICES,
         indices=ind,
         saturation_fraction=sat,
-        diverged=np.array([m != "" for m in msgs]).reshape(n_p, n_v),
+        diverged=np.array([m != "" for m in msgs]).reshape(n_p, n_v) & ~refused,
         messages=tuple(tuple(msgs[p * n_v : (p + 1) * n_v]) for p in range(n_p)),
         base=base,
         duration=float(get_scenario(scenario).duration if duration is None else duration),
+        unstable=refused,
     )
 
 

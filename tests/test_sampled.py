@@ -20,13 +20,14 @@ import scipy.linalg
 from omr_freq.actuation import Actuators, ModelMismatch, Sensors, WheelFriction
 from omr_freq.controllers import LPD, NPD
 from omr_freq.discrete import DESIGNS
-from omr_freq.errors import ParameterError, SimulationError
+from omr_freq.errors import ParameterError, SimulationError, UnstableLoopError
 from omr_freq.model import coriolis_matrix
 from omr_freq.noise import SensorModel, noise_std
 from omr_freq.observers import Observer
 from omr_freq.params import OBSERVERS, RobotParams
 from omr_freq.sampled import (
     SampledResult,
+    largest_stable_Ts,
     plant_forces,
     run_sampled,
     simulate_sampled,
@@ -274,13 +275,17 @@ def test_growing_delay_degrades_tracking() -> None:
 
 
 def test_large_delay_destabilizes() -> None:
-    """The x channel with LPD (81, 18) is stable at d = 4 and diverges at d = 10 (0.1 s): a
-    SimulationError with the time."""
-    run_sampled("peaking-posture", "seso", "lpd", actuators=Actuators(delay_samples=4))
+    """The x channel with LPD (81, 18) is stable at d = 4 and unstable at d = 10 (0.1 s): the
+    check refuses it, and run anyway it diverges (a SimulationError with the time)."""
+    r = run_sampled("peaking-posture", "seso", "lpd", actuators=Actuators(delay_samples=4))
+    assert r.stable, f"d = 4: spectral radius {r.stability.spectral_radius}"
+    with pytest.raises(UnstableLoopError, match="delay 10 samples"):
+        run_sampled("peaking-posture", "seso", "lpd", actuators=Actuators(delay_samples=10))
     with pytest.raises(SimulationError, match="diverged") as info:
         run_sampled(
-            "peaking-posture", "seso", "lpd", actuators=Actuators(delay_samples=10), duration=20.0
-        )
+            "peaking-posture", "seso", "lpd", actuators=Actuators(delay_samples=10), duration=20.0,
+            allow_unstable=True,
+        )  # fmt: skip
     assert info.value.t is not None and 0.0 < info.value.t < 20.0, f"t = {info.value.t}"
 
 
@@ -485,9 +490,16 @@ def test_bad_tables_raise(call, match: str) -> None:
 
 
 def test_diverging_run_raises_with_time() -> None:
-    """Absurd negative gains: SimulationError carrying the time, never NaN."""
-    with pytest.raises(SimulationError) as info:
+    """Absurd negative gains: refused before the run (no Ts is stable); run anyway, a
+    SimulationError carrying the time, never NaN."""
+    with pytest.raises(UnstableLoopError, match=r"no `Ts` down to 0\.0001 s is stable") as refused:
         simulate_sampled("seso", LPD(-50.0, -5.0), _REF, duration=10.0, q0=(0.1, 0.0, 0.0))
+    assert refused.value.largest_stable_Ts is None
+    with pytest.raises(SimulationError) as info:
+        simulate_sampled(
+            "seso", LPD(-50.0, -5.0), _REF, duration=10.0, q0=(0.1, 0.0, 0.0),
+            allow_unstable=True,
+        )  # fmt: skip
     assert info.value.t is not None, "no time on the error"
 
 
@@ -496,3 +508,188 @@ def test_npd_controller_accepted() -> None:
     r = run_sampled("circle", "seso", NPD(wc=3.0), duration=2.0)
     lo, hi = NPD(wc=3.0).kp_bounds
     assert np.all((r.Kp >= lo) & (r.Kp <= hi)), "kp outside its bounds"
+
+
+# --- (i) the stability check of the linearized sampled loop --------------------------------------
+
+
+def _channel_run(obs, ctrl, Ts, N, *, design="current", d=0, filtered=False, algebraic="solve",
+                 applied=False, pd_on="measured", x0=0.2) -> SampledResult:  # fmt: skip
+    """The x channel with its damping C_11 q' (coupled), no disturbance, run as is."""
+    sens = Sensors(velocity="filtered", cutoff_rad_s=20.0) if filtered else Sensors()
+    return simulate_sampled_channel(
+        obs, ctrl, ConstantReference((0.0,)), duration=N * Ts, disturbance=None, total="coupled",
+        x0=x0, Ts=Ts, design=design, sensors=sens, delay_samples=d,
+        observer_input="applied" if applied else "commanded", algebraic=algebraic, rtol=1e-12,
+        atol=1e-14, pd_on=pd_on, allow_unstable=True,
+    )  # fmt: skip
+
+
+def _loop_state0(r: SampledResult, n: int) -> np.ndarray:
+    """s[0] of the check's layout: [q, q', observer, filter (at rest on q_m[0]), buffer, prev]."""
+    s0 = np.zeros(n)
+    s0[:2] = r.q[0, 0], r.q_dot[0, 0]
+    no = r.z.shape[1]
+    s0[2 : 2 + no] = r.z[0]
+    if r.sensors.velocity == "filtered":
+        Af, Bf, _, _ = r.sensors.filter_matrices(r.Ts)
+        s0[2 + no : 4 + no] = np.linalg.solve(np.eye(2) - Af, Bf) * r.q_measured[0, 0]
+    return s0
+
+
+@pytest.mark.parametrize(
+    ("obs", "design", "d", "filtered", "algebraic", "applied", "pd_on"),
+    [
+        ("teso", "current", 0, False, "solve", False, "measured"),
+        ("teso", "current", 2, True, "solve", False, "estimated"),
+        ("teso", "predictive", 3, False, "delay", True, "estimated"),
+        ("teso", "zoh", 1, False, "delay", False, "estimated"),
+        ("reso", "predictive", 2, True, "solve", False, "measured"),
+        ("seso", "current", 0, False, "solve", False, "measured"),
+        ("seso", "tustin", 1, False, "delay", False, "measured"),
+        ("seso", "euler", 3, False, "solve", True, "measured"),
+    ],
+)
+def test_loop_matrix_reproduces_the_run(obs, design, d, filtered, algebraic, applied, pd_on):
+    """The check's closed-loop matrix, iterated from the run's initial state, gives the run's
+    q[k] (the loop code integrating the plant with DOP853) to 1e-10 of max |q| over 200 samples:
+    the check is the loop that runs (measured ~1e-14, integration at rtol 1e-12)."""
+    r = _channel_run(obs, LPD(32.0, 5.02), 0.05, 200, design=design, d=d, filtered=filtered,
+                     algebraic=algebraic, applied=applied, pd_on=pd_on)  # fmt: skip
+    A = r.stability.channels[0].A
+    s = _loop_state0(r, A.shape[0])
+    q = []
+    for _ in range(r.t.size):
+        q.append(s[0])
+        s = A @ s
+    err = np.abs(np.array(q) - r.q[:, 0]).max() / np.abs(r.q[:, 0]).max()
+    assert err < 1e-10, f"relative error {err:.3g}"
+
+
+def test_npd_linearization_is_the_small_signal_loop() -> None:
+    """The NPD enters the check with its gains at e e' = 0: at a 1 um initial error the run follows
+    the linear loop to 1e-6 relative (the gain change is alpha e e' ~ 1e-10)."""
+    r = _channel_run("seso", NPD(), 0.05, 200, x0=1e-6)
+    A = r.stability.channels[0].A
+    s = _loop_state0(r, A.shape[0])
+    q = []
+    for _ in range(r.t.size):
+        q.append(s[0])
+        s = A @ s
+    err = np.abs(np.array(q) - r.q[:, 0]).max() / np.abs(r.q[:, 0]).max()
+    assert err < 1e-6, f"relative error {err:.3g}"
+
+
+def _growth_per_sample(q: np.ndarray, k1: int, k2: int, w: int) -> float:
+    """(max |q| over [k2, k2 + w) / max over [k1, k1 + w)) ** (1 / (k2 - k1)): the envelope's
+    growth per sample, which tends to the spectral radius once the other modes have died out."""
+    a, b = np.abs(q[k1 : k1 + w]).max(), np.abs(q[k2 : k2 + w]).max()
+    return float((b / a) ** (1.0 / (k2 - k1)))
+
+
+@pytest.mark.parametrize(("obs", "ctrl"), [("teso", LPD(32.0, 5.02)), ("seso", LPD(81.0, 18.0))])
+def test_largest_stable_Ts_brackets_the_run(obs, ctrl) -> None:
+    """At the largest stable Ts of the x channel the check says stable, 0.2 % above it unstable;
+    and the run itself (the loop code, not the matrix) decays 5 % below and grows 5 % above at
+    the rate the spectral radius gives: the envelope over samples 200-320 against it to 1e-6
+    (the next mode, |p2| / rho < 0.8, is gone by (0.8)^200; measured agreement 1e-12)."""
+    x_only = Observer(obs, channels=("x",))
+    c11 = [coriolis_matrix(P, 0.0)[0, 0]]
+    T = largest_stable_Ts(x_only, ctrl, upper=10.0, damping=c11)
+    assert T is not None and 1e-3 < T < 10.0, f"Ts_max = {T}"
+    from omr_freq.sampled import sampled_loop_stability
+
+    assert sampled_loop_stability(x_only, ctrl, T, damping=c11).stable
+    assert not sampled_loop_stability(x_only, ctrl, T * 1.002, damping=c11).stable
+    for factor, grows in ((0.95, False), (1.05, True)):
+        r = _channel_run(obs, ctrl, T * factor, 400)
+        rho = r.stability.spectral_radius
+        got = _growth_per_sample(r.q[:, 0], 200, 320, 60)
+        assert (got > 1.0) == grows, f"{factor} Ts_max: growth {got:.6f} per sample"
+        assert abs(got - rho) < 1e-6 * rho, f"{factor} Ts_max: growth {got:.8f}, rho {rho:.8f}"
+
+
+def test_unstable_robot_loop_is_refused() -> None:
+    """The circle at Ts = 10 s (what `omr-freq simulate circle --ts 10` asked for): an
+    UnstableLoopError (a ParameterError) naming Ts, wo, the spectral radius and the largest stable
+    Ts, which the check confirms stable; with ``allow_unstable`` the run comes back flagged."""
+    with pytest.raises(UnstableLoopError) as info:
+        run_sampled("circle", "seso", "npd", Ts=10.0)
+    e = info.value
+    assert isinstance(e, ParameterError)
+    msg = str(e)
+    for part in ("`Ts` = 10 s", "`wo` = 5 rad/s", "spectral radius", "largest stable `Ts`",
+                 "allow_unstable"):  # fmt: skip
+        assert part in msg, f"{part!r} missing from: {msg}"
+    assert e.spectral_radius > 1.0 and e.Ts == 10.0 and e.wo == 5.0
+    from omr_freq.sampled import sampled_loop_stability
+
+    assert e.largest_stable_Ts is not None
+    assert sampled_loop_stability("seso", "npd", e.largest_stable_Ts).stable
+    assert f"{e.largest_stable_Ts:.3g} s" in msg
+    r = run_sampled("circle", "seso", "npd", Ts=10.0, allow_unstable=True)
+    assert r.stable is False and r.stability.spectral_radius == e.spectral_radius
+    assert run_sampled("circle", "seso", "npd", duration=0.1).stable is True
+
+
+def test_unstable_loop_error_pickles() -> None:
+    """The error crosses a process pool with its attributes."""
+    import pickle
+
+    e = pickle.loads(pickle.dumps(UnstableLoopError("msg", 1.0, 5.0, 2.0, 0.5)))
+    assert (str(e), e.Ts, e.wo, e.spectral_radius, e.largest_stable_Ts) == (
+        "msg",
+        1.0,
+        5.0,
+        2.0,
+        0.5,
+    )
+
+
+# --- (j) the PD on TESO's estimates --------------------------------------------------------------
+
+
+@pytest.mark.parametrize("design", ["current", "predictive", "zoh", "euler"])
+def test_estimate_maps_give_the_observers_F_hat(design: str) -> None:
+    """TESO's third estimate from :func:`estimate_maps` is -F^/M: -M (E z + E_y y) equals the F^
+    the run used, at every sample, for each design (ties the maps to the discrete design)."""
+    from omr_freq.sampled import estimate_maps
+
+    r = run_sampled("circle", "teso", "lpd", design=design, duration=2.0)
+    E, E_y = estimate_maps(r.discrete_observers, design)
+    x3 = r.z @ E[2].T + r.y * E_y[2]
+    assert np.allclose(-r.observer.M * x3, r.F_hat, rtol=1e-12, atol=1e-9), design
+
+
+def test_pd_on_estimated_feeds_the_estimates() -> None:
+    """With ``pd_on="estimated"`` tau = M (qd'' - Kp (q^ - qd) - Kd (q'^ - qd')) + F^ with TESO's
+    q^, q'^; the run differs from the measured variant and says which it is."""
+    from omr_freq.sampled import estimate_maps
+
+    sens = Sensors(sigma_xy_mm=2.0, sigma_theta_mrad=8.0, velocity="filtered")
+    r = run_sampled("circle", "teso", "lpd", sensors=sens, duration=3.0, pd_on="estimated")
+    E, E_y = estimate_maps(r.discrete_observers, r.design)
+    q_hat = r.z @ E[0].T + r.y * E_y[0]
+    v_hat = r.z @ E[1].T + r.y * E_y[1]
+    M = r.observer.M
+    tau = M * (r.qd_ddot - r.Kp * (q_hat - r.qd) - r.Kd * (v_hat - r.qd_dot)) + r.F_hat
+    assert np.allclose(tau, r.tau, rtol=1e-12, atol=1e-9), "tau is not the PD on the estimates"
+    m = run_sampled("circle", "teso", "lpd", sensors=sens, duration=3.0)
+    assert r.pd_on == "estimated" and m.pd_on == "measured"
+    assert not np.allclose(r.q, m.q), "the two variants ran the same loop"
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"observer": "seso", "pd_on": "estimated"}, "only TESO estimates both"),
+        ({"observer": "reso", "pd_on": "estimated"}, "only TESO estimates both"),
+        ({"observer": "teso", "pd_on": "estimated", "design": "tustin"}, "Tustin"),
+        ({"observer": "teso", "pd_on": "observer"}, "`pd_on` must be one of"),
+    ],
+)
+def test_pd_on_bad_input(kwargs: dict, match: str) -> None:
+    """``pd_on`` is validated: estimates exist for TESO only, and not before tau for Tustin."""
+    obs = kwargs.pop("observer")
+    with pytest.raises(ParameterError, match=match):
+        run_sampled("circle", obs, "lpd", duration=0.1, **kwargs)

@@ -183,15 +183,43 @@ def test_executors_give_the_same_numbers(noise_sweep: Sweep) -> None:
     assert np.array_equal(p.indices, q.indices), "processes differ"
 
 
-def test_sweep_records_divergence() -> None:
-    """On the ideal robot (no saturation) a 0.6 s delay diverges: NaN indices, the mask, the
-    message with the time; the other runs are kept. TESO + LPD survives 0.4 s, SESO + NPD does
-    not (measured: SESO + NPD is the less delay-tolerant loop)."""
+def test_sweep_records_unstable_loops() -> None:
+    """On the ideal robot (no saturation) the linearized loop of TESO + LPD (32, 5.02) is unstable
+    at a 0.6 s delay, SESO + NPD's already at 0.4 s: those runs are refused, NaN with the mask and
+    the message, the others kept. Where the runs went on before the check existed, exactly these
+    diverged (SimulationError): the linear check and the nonlinear runs agree."""
     s = sweep("delay_samples", (0, 40, 60), base=IDEAL)
-    assert s.diverged.tolist() == [[False, False, True], [False, True, True]], f"{s.diverged}"
-    assert np.all(np.isnan(s.indices[s.diverged])), "diverged runs must be NaN"
-    assert np.all(np.isfinite(s.indices[~s.diverged])), "finished runs must be finite"
-    assert "diverged" in s.messages[1][1] and "at t =" in s.messages[1][1], s.messages[1][1]
+    assert s.unstable.tolist() == [[False, False, True], [False, True, True]], f"{s.unstable}"
+    assert not s.diverged.any(), f"{s.diverged}"
+    assert np.all(np.isnan(s.indices[s.unstable])), "refused runs must be NaN"
+    assert np.all(np.isfinite(s.indices[~s.unstable])), "finished runs must be finite"
+    assert "unstable" in s.messages[1][1] and "delay 40 samples" in s.messages[1][1]
+    from omr_freq.errors import SimulationError
+    from omr_freq.sensitivity import run_config
+
+    with pytest.raises(SimulationError, match="diverged"):
+        run_config("circle", "seso", "npd", IDEAL.with_value("delay_samples", 40),
+                   allow_unstable=True)  # fmt: skip
+
+
+def test_sweep_records_divergence(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run that passes the check but raises a SimulationError is recorded as diverged (NaN, the
+    mask, the message with the time), not raised, and not counted as unstable."""
+    from omr_freq import sensitivity
+    from omr_freq.errors import SimulationError
+
+    real = sensitivity.run_config
+
+    def fails_at_two(name, o, c, cfg, **kw):
+        if cfg.delay_samples == 2:
+            raise SimulationError("the plant state left `state_bound`: diverged", 1.5)
+        return real(name, o, c, cfg, **kw)
+
+    monkeypatch.setattr(sensitivity, "run_config", fails_at_two)
+    s = sweep("delay_samples", (0, 2), duration=1.0)
+    assert s.diverged.tolist() == [[False, True], [False, True]] and not s.unstable.any()
+    assert np.all(np.isnan(s.indices[:, 1])) and np.all(np.isfinite(s.indices[:, 0]))
+    assert "at t = 1.5 s" in s.messages[0][1], s.messages[0][1]
 
 
 def test_square_sweep_runs() -> None:
