@@ -2,7 +2,8 @@
 
 Subcommands: ``claims``, ``tf``, ``bode``, ``simulate``, ``montecarlo``, ``report``.
 ``main(argv) -> int`` is the entry point the tests call; ``python -m omr_freq`` and the
-``omr-freq`` script both end here.
+``omr-freq`` script both end here. A reader that closes the pipe early (``omr-freq ... | head``)
+ends the program quietly, as Unix tools do: no message, exit status 141 (128 + SIGPIPE).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -43,6 +45,60 @@ def _wo(text: str) -> float:
     return check_wo(value)
 
 
+def _add_simulate(sub: argparse._SubParsersAction) -> None:
+    """The ``simulate`` subcommand and its "robot as built" options."""
+    sm = sub.add_parser("simulate", help="run one of the paper's time-domain scenarios")
+    sm.add_argument(
+        "scenario", help="peaking-posture, peaking-velocity, sinusoid, stochastic, circle or square"
+    )
+    sm.add_argument(
+        "--observer",
+        choices=OBSERVERS,
+        default=None,
+        help="observer (default: the scenario's, SESO)",
+    )
+    sm.add_argument(
+        "--controller",
+        choices=("lpd", "npd"),
+        default=None,
+        help="controller (default: the scenario's)",
+    )
+    sm.add_argument("--seed", type=int, default=None, help="seed of the random disturbance")
+    sm.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    sm.add_argument(
+        "--plot", type=Path, default=None, help="write a figure of the run (.png, .svg or .pdf)"
+    )
+    real = sm.add_argument_group(
+        "the robot as built",
+        "any of these runs the sampled-data loop (discrete observer, zero-order hold on u); "
+        "--realistic sets OptiTrack noise (2 mm), a 30 rad/s velocity filter, 24 V saturation, "
+        "5 N + 2 N s/m wheel friction and a 10 % model mismatch; each option overrides it. "
+        "An unstable sampled loop (linearized at the nominal robot) is refused unless "
+        "--allow-unstable is given",
+    )
+    real.add_argument("--realistic", action="store_true", help="the realistic robot")
+    real.add_argument("--ts", type=float, default=None, help="sample time in s (default 0.01)")
+    real.add_argument("--design", default=None,
+                      choices=("zoh", "euler", "tustin", "current", "predictive"),
+                      help="discrete observer (default current)")  # fmt: skip
+    real.add_argument("--delay", type=int, default=None, help="transport delay in samples")
+    real.add_argument("--noise-mm", type=float, default=None,
+                      help="position noise std in mm (heading: the same over L0)")  # fmt: skip
+    real.add_argument("--cutoff", type=float, default=None,
+                      help="velocity from a filtered difference, cut-off in rad/s")  # fmt: skip
+    real.add_argument("--friction", type=float, default=None,
+                      help="Coulomb friction per wheel in N (viscous 2 N s/m if > 0)")  # fmt: skip
+    real.add_argument("--saturation", type=float, default=None,
+                      help="wheel voltage limit in V (0: none)")  # fmt: skip
+    real.add_argument("--mismatch", type=float, default=None,
+                      help="relative plant error of m, Iv and p1 (e.g. 0.1)")  # fmt: skip
+    real.add_argument(
+        "--allow-unstable",
+        action="store_true",
+        help='run an unstable sampled loop anyway (JSON: "stable": false)',
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``omr-freq``."""
     p = _Parser(prog="omr-freq", description="Observers of the SESO paper, computed and checked.")
@@ -73,49 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="output file; format from the suffix: .png, .svg or .pdf",
     )
 
-    sm = sub.add_parser("simulate", help="run one of the paper's time-domain scenarios")
-    sm.add_argument(
-        "scenario", help="peaking-posture, peaking-velocity, sinusoid, stochastic, circle or square"
-    )
-    sm.add_argument(
-        "--observer",
-        choices=OBSERVERS,
-        default=None,
-        help="observer (default: the scenario's, SESO)",
-    )
-    sm.add_argument(
-        "--controller",
-        choices=("lpd", "npd"),
-        default=None,
-        help="controller (default: the scenario's)",
-    )
-    sm.add_argument("--seed", type=int, default=None, help="seed of the random disturbance")
-    sm.add_argument("--json", action="store_true", help="print the metrics as JSON")
-    sm.add_argument(
-        "--plot", type=Path, default=None, help="write a figure of the run (.png, .svg or .pdf)"
-    )
-    real = sm.add_argument_group(
-        "the robot as built",
-        "any of these runs the sampled-data loop (discrete observer, zero-order hold on u); "
-        "--realistic sets OptiTrack noise (2 mm), a 30 rad/s velocity filter, 24 V saturation, "
-        "5 N + 2 N s/m wheel friction and a 10 %% model mismatch; each option overrides it",
-    )
-    real.add_argument("--realistic", action="store_true", help="the realistic robot")
-    real.add_argument("--ts", type=float, default=None, help="sample time in s (default 0.01)")
-    real.add_argument("--design", default=None,
-                      choices=("zoh", "euler", "tustin", "current", "predictive"),
-                      help="discrete observer (default current)")  # fmt: skip
-    real.add_argument("--delay", type=int, default=None, help="transport delay in samples")
-    real.add_argument("--noise-mm", type=float, default=None,
-                      help="position noise std in mm (heading: the same over L0)")  # fmt: skip
-    real.add_argument("--cutoff", type=float, default=None,
-                      help="velocity from a filtered difference, cut-off in rad/s")  # fmt: skip
-    real.add_argument("--friction", type=float, default=None,
-                      help="Coulomb friction per wheel in N (viscous 2 N s/m if > 0)")  # fmt: skip
-    real.add_argument("--saturation", type=float, default=None,
-                      help="wheel voltage limit in V (0: none)")  # fmt: skip
-    real.add_argument("--mismatch", type=float, default=None,
-                      help="relative plant error of m, Iv and p1 (e.g. 0.1)")  # fmt: skip
+    _add_simulate(sub)
 
     mc = sub.add_parser("montecarlo", help="robustness campaign: randomized plant, every pair")
     mc.add_argument("scenario", help="a scenario name (circle and square are the trajectories)")
@@ -248,7 +262,17 @@ def _run_real(args: argparse.Namespace, robot: bool) -> object:
         cfg = replace(cfg, seed=args.seed)
     if not robot:  # a single channel has no wheels
         cfg = replace(cfg, friction=WheelFriction(), u_limit_v=None)
-    return run_config(args.scenario, args.observer, args.controller, cfg)
+    from .errors import UnstableLoopError
+
+    try:
+        return run_config(
+            args.scenario, args.observer, args.controller, cfg, allow_unstable=args.allow_unstable
+        )
+    except UnstableLoopError as exc:
+        raise UnstableLoopError(
+            f"{exc} (on the command line: `--ts`, `--allow-unstable`)",
+            exc.Ts, exc.wo, exc.spectral_radius, exc.largest_stable_Ts,
+        ) from None  # fmt: skip
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -290,7 +314,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "metrics": {k: _json_number(float(m[k])) for k in keys if k in m},
     }
     if sampled:
-        out["sampled"] = {"Ts": res.Ts, "design": res.design, "delay_samples": res.delay_samples}
+        out["stable"] = bool(res.stable)
+        out["sampled"] = {
+            "Ts": res.Ts,
+            "design": res.design,
+            "delay_samples": res.delay_samples,
+            "spectral_radius": res.stability.spectral_radius,
+        }
     if args.plot is not None:
         import matplotlib
 
@@ -306,6 +336,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             f"{sc.title}: {out['observer']} + {out['controller']}"
             + (f" (sampled, Ts = {res.Ts:g} s, {res.design})" if sampled else "")
         )
+        if sampled and not out["stable"]:
+            print(
+                "  WARNING: the sampled loop is unstable (spectral radius "
+                f"{out['sampled']['spectral_radius']:.4g} > 1): these numbers describe a "
+                "diverging loop"
+            )
         for k, v in out["metrics"].items():
             print(f"  {k:26s} {v}")
     return 0
@@ -409,6 +445,18 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _closed_pipe() -> int:
+    """The reader went away: point stdout at devnull so the interpreter's final flush cannot
+    fail again (Python docs, "Note on SIGPIPE"), and end quietly with 128 + SIGPIPE."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # stdout without a file descriptor (captured by a test)
+        pass
+    return 141
+
+
 _COMMANDS = {
     "claims": _cmd_claims,
     "tf": _cmd_tf,
@@ -424,7 +472,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        return _COMMANDS[args.command](args)
+        code = _COMMANDS[args.command](args)
+        sys.stdout.flush()  # a closed pipe shows here, inside the handler below
+        return code
+    except BrokenPipeError:
+        return _closed_pipe()
     except _UsageError as exc:
         print(f"omr-freq: error: {exc}", file=sys.stderr)
         return 2

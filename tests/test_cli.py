@@ -181,7 +181,9 @@ def test_simulate_realistic(capsys):
     argv = ["simulate", "circle", "--observer", "seso", "--controller", "npd", "--json"]
     assert main([*argv, "--realistic"]) == 0
     real = json.loads(capsys.readouterr().out)
+    spectral_radius = real["sampled"].pop("spectral_radius")
     assert real["sampled"] == {"Ts": 0.01, "design": "current", "delay_samples": 0}
+    assert real["stable"] is True and 0.0 < spectral_radius < 1.0, real
     assert 0.0 <= real["metrics"]["saturation_fraction"] <= 1.0
     assert main([*argv, "--realistic", "--saturation", "1"]) == 0
     clipped = json.loads(capsys.readouterr().out)["metrics"]
@@ -202,3 +204,61 @@ def test_simulate_realistic_bad_input(argv, match, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert match in err and "Traceback" not in err, err
+
+
+# --- issue 9: an unstable sampled loop, a closed pipe, help texts -------------------------------
+
+
+def test_simulate_unstable_sampled_loop_is_refused(capsys):
+    """`simulate circle --ts 10` used to print IAEtheta = 5500 rad s: now exit 2 with a message
+    naming `Ts` (and the flag), wo, the spectral radius and the largest stable Ts."""
+    assert main(["simulate", "circle", "--ts", "10"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "", "no numbers for a refused run"
+    err = captured.err
+    for part in ("`Ts` = 10 s", "--ts", "`wo` = 5 rad/s", "spectral radius",
+                 "largest stable `Ts` is 1.87 s", "--allow-unstable"):  # fmt: skip
+        assert part in err, f"{part!r} missing from: {err}"
+    assert "Traceback" not in err
+
+
+def test_simulate_allow_unstable_flags_the_json(capsys):
+    """With --allow-unstable the run goes on, the JSON says "stable": false, the text warns."""
+    argv = ["simulate", "circle", "--ts", "10", "--allow-unstable"]
+    assert main([*argv, "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["stable"] is False and data["sampled"]["spectral_radius"] > 1.0, data
+    assert main(argv) == 0
+    assert "WARNING: the sampled loop is unstable" in capsys.readouterr().out
+
+
+def test_closed_pipe_ends_quietly():
+    """`omr-freq ... | head`: the reader closes the pipe before the program writes; the program
+    ends without a message (it printed "error: [Errno 32] Broken pipe" before) and with 0 or
+    141 (128 + SIGPIPE), as Unix tools do."""
+    import subprocess
+    import sys
+
+    p = subprocess.Popen(
+        [sys.executable, "-m", "omr_freq", "tf", "seso", "--latex"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    p.stdout.close()  # the reader goes away at once: every write of the child hits EPIPE
+    _, err = p.communicate(timeout=120)
+    assert err.decode() == "", f"stderr: {err.decode()!r}"
+    assert p.returncode in (0, 141), f"exit status {p.returncode}"
+
+
+def test_no_help_text_shows_a_doubled_percent(capsys):
+    """argparse %-formats help strings but not group descriptions: a literal "%%" showed in
+    `simulate --help` ("10 %% model mismatch"). No help text of any command shows one."""
+    from omr_freq.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    texts = [parser.format_help()] + [p.format_help() for p in sub.choices.values()]
+    assert len(texts) == 7
+    for text in texts:
+        assert "%%" not in text, text
+    assert "10 % model mismatch" in " ".join(sub.choices["simulate"].format_help().split())
