@@ -21,6 +21,7 @@ import numpy as np
 import sympy as sp
 
 from .claims_noise import NOISE_CLAIM_IDS, NOISE_CLAIMS
+from .claims_real import REAL_ROBOT_CLAIM_IDS, REAL_ROBOT_CLAIMS
 from .claims_time import TIME_DOMAIN_CLAIM_IDS, TIME_DOMAIN_CLAIMS
 from .errors import ParameterError
 from .frequency import FrequencyComparison, compare, default_omega
@@ -256,6 +257,9 @@ CLAIM_IDS: tuple[str, ...] = tuple(_FREQUENCY_CLAIMS) + TIME_DOMAIN_CLAIM_IDS + 
 _TIME_CLAIMS = dict(zip(TIME_DOMAIN_CLAIM_IDS, TIME_DOMAIN_CLAIMS, strict=True)) | dict(
     zip(NOISE_CLAIM_IDS, NOISE_CLAIMS, strict=True)
 )
+# The experiments on the realistic sampled robot (omr_freq.claims_real) close the ledger.
+CLAIM_IDS += REAL_ROBOT_CLAIM_IDS
+_TIME_CLAIMS |= dict(zip(REAL_ROBOT_CLAIM_IDS, REAL_ROBOT_CLAIMS, strict=True))
 
 
 def evaluate_claim(claim_id: str, wo: float = 5.0) -> Claim:
