@@ -123,12 +123,27 @@ def _hf_attenuation(wo: float) -> Claim:
         threshold="|F^/F| of SESO above RESO above TESO at every grid frequency from wo to 1000 wo",
         verdict="holds" if lowest else "fails",
         explanation=(
-            f"At 10 wo = {10 * wo:g} rad/s the attenuation is "
+            (
+                "SESO's |F^/F| lies above RESO's, and RESO's above TESO's, at every frequency "
+                "from wo to 1000 wo: the derived transfer functions have relative degrees 1, 2 "
+                "and 3. "
+                if lowest
+                else "The ordering SESO above RESO above TESO of |F^/F| breaks between wo and "
+                "1000 wo. "
+            )
+            + f"At 10 wo = {10 * wo:g} rad/s the attenuation is "
             f"{measured['attenuation_db_teso']:.1f} dB (TESO), "
             f"{measured['attenuation_db_reso']:.1f} dB (RESO), "
             f"{measured['attenuation_db_seso']:.1f} dB (SESO); the slopes -20 k dB/dec follow "
-            "the relative degrees k = 3, 2, 1 of the derived transfer functions."
+            "the relative degrees k = 3, 2, 1. The noise half of the statement is the claim "
+            "seso-noise-drawback."
         ),
+        summary="SESO attenuates least at high frequency: the fastest response, the poorest "
+        "noise tolerance.",
+        paper_value="lowest of the three",
+        our_value=f"SESO {measured['attenuation_db_seso']:.1f}, RESO "
+        f"{measured['attenuation_db_reso']:.1f}, TESO {measured['attenuation_db_teso']:.1f} dB "
+        "at 10 wo",
     )
 
 
@@ -157,12 +172,25 @@ def _phase_lag_reduction(wo: float) -> Claim:
         "1000 wo",
         verdict="holds" if holds else "fails",
         explanation=(
-            f"The unwrapped phases at {cmp.omega[-1]:g} rad/s are {measured['phase_teso_deg']:.2f} "
-            f"deg (TESO) and {measured['phase_seso_deg']:.2f} deg (SESO): a reduction of "
-            f"{at_top:.2f} % (at least {minimum:.2f} % above 10 wo). With all poles at -wo the "
-            "lag is k atan(omega/wo), so the reduction is exactly 1 - 1/3 = 66.7 % at every "
-            f"frequency; RESO's is {measured['reduction_pct_reso']:.1f} %."
+            (
+                f"The reduction is at least {minimum:.1f} % at every frequency from 10 wo to "
+                "1000 wo, above the paper's 60 %: SESO's lag, atan(omega/wo), is a third of "
+                "TESO's. "
+                if holds
+                else f"The reduction falls to {minimum:.1f} % between 10 wo and 1000 wo, below "
+                "the paper's 60 %. "
+            )
+            + f"The unwrapped phases at {cmp.omega[-1]:g} rad/s are "
+            + f"{measured['phase_teso_deg']:.2f} deg (TESO) and "
+            + f"{measured['phase_seso_deg']:.2f} deg (SESO): a reduction of "
+            + f"{at_top:.2f} % (at least {minimum:.2f} % above 10 wo). "
+            + "With all poles at -wo the lag is k atan(omega/wo), so the reduction is exactly "
+            + "1 - 1/3 = 66.7 % at every frequency; "
+            + f"RESO's is {measured['reduction_pct_reso']:.1f} %."
         ),
+        summary="SESO cuts TESO's phase lag by more than 60 % at high frequency.",
+        paper_value="> 60 %",
+        our_value=f"{minimum:.1f} % (least, 10-1000 wo)",
     )
 
 
@@ -181,11 +209,20 @@ def _bandwidth_ordering(wo: float) -> Claim:
         threshold="-3 dB bandwidth (|G| = |G(0)|/sqrt 2): teso < reso < seso",
         verdict="holds" if ordered else "fails",
         explanation=(
-            f"-3 dB bandwidths {bw['teso']:.4f}, {bw['reso']:.4f}, {bw['seso']:.4f} rad/s "
+            (
+                f"At wo = {wo:g} rad/s the -3 dB bandwidths order SESO above RESO above TESO, "
+                "as wo sqrt(2^(1/k) - 1) does for the relative degrees k = 1, 2, 3. "
+                if ordered
+                else f"At wo = {wo:g} rad/s the -3 dB bandwidths do not order TESO < RESO < SESO. "
+            )
+            + f"The bandwidths are {bw['teso']:.4f}, {bw['reso']:.4f}, {bw['seso']:.4f} rad/s "
             "(TESO, RESO, SESO) = wo sqrt(2^(1/k) - 1) for k = 3, 2, 1; 10-90 % step rise "
             f"times {measured['rise_time_teso']:.3f}, {measured['rise_time_reso']:.3f}, "
             f"{measured['rise_time_seso']:.3f} s."
         ),
+        summary="SESO responds fastest: its bandwidth exceeds RESO's, which exceeds TESO's.",
+        paper_value="SESO fastest",
+        our_value=f"SESO {bw['seso']:.2f}, RESO {bw['reso']:.2f}, TESO {bw['teso']:.2f} rad/s",
     )
 
 
@@ -215,10 +252,21 @@ def _seso_poles(wo: float) -> Claim:
         f"poles within {tol:.1e} of -wo (10 sqrt(eps) wo for a double root)",
         verdict="holds" if holds else "fails",
         explanation=(
-            f"Derived polynomial: {sp.factor(d.char_poly)} = {d.char_poly_wo}; the error matrix "
-            "is triangular, so its poles are -b21 and -b22. F -> F^ keeps only the pole -b22 "
-            "(the other cancels): SESO's disturbance path is first order."
+            (
+                "The characteristic polynomial derived from the observer equations is "
+                f"(lambda + wo)^2 and the numeric poles match -wo (largest error {err:.1g} "
+                f"rad/s, tolerance {tol:.1g}). "
+                if holds
+                else "The derived polynomial or the numeric poles do not match (lambda + wo)^2 "
+                f"(largest pole error {err:.1e} rad/s). "
+            )
+            + f"Derived polynomial: {sp.factor(d.char_poly)} = {d.char_poly_wo}; the error "
+            "matrix is triangular, so its poles are -b21 and -b22. F -> F^ keeps only the pole "
+            "-b22 (the other cancels): SESO's disturbance path is first order."
         ),
+        summary="With b21 = b22 = wo both poles of SESO's error dynamics lie at -wo.",
+        paper_value="(lambda + wo)^2",
+        our_value=f"poles {poles[0].real:.4g}, {poles[1].real:.4g} rad/s",
     )
 
 
@@ -236,9 +284,28 @@ def _disturbance_tfs(wo: float) -> Claim:
         threshold="the transfer function derived from the observer equations minus the printed "
         "form simplifies to 0",
         verdict="holds" if ok else "fails",
-        explanation="Derived from the observer equations (error dynamics, then "
-        "1 + M [(sI - A)^-1 E s]_d) and again from the measured-signal realization in feedback "
-        "with the plant; both paths give the printed forms.",
+        explanation=(
+            (
+                "The transfer functions derived from the observer equations equal the printed "
+                "forms symbolically for all three observers. "
+                if ok
+                else "The derived transfer function differs from the printed form for "
+                + ", ".join(n.upper() for n in OBSERVERS if diffs[n] != 0)
+                + ". "
+            )
+            + "Derived from the error dynamics (1 + M [(sI - A)^-1 E s]_d); recomputed from "
+            "the measured-signal realization in feedback with the plant, "
+            + (
+                "the same forms result."
+                if all(
+                    sp.simplify(derive(n).closed_loop_tf_wo - printed[n]) == 0 for n in OBSERVERS
+                )
+                else "they differ."
+            )
+        ),
+        summary="F -> F^ is wo^k/(s+wo)^k, k = 3, 2, 1 for TESO, RESO, SESO.",
+        paper_value="k = 3, 2, 1",
+        our_value=f"{sum(v == 0 for v in diffs.values())} of 3 derived forms equal",
     )
 
 

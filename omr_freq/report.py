@@ -1,6 +1,8 @@
 """The PDF report: assembles derivations, figures and the claims ledger into typst, compiles to PDF.
 
-The runs it shows come from :mod:`omr_freq.experiments`.
+The report opens with one table of every claim (the paper's words and number, ours, the verdict,
+why, and the page that shows it, through :data:`SHOWN_IN`) and ends with the ledger in full, every
+measured value typeset as a table. The runs it shows come from :mod:`omr_freq.experiments`.
 
 It computes nothing of its own: every number comes from :mod:`omr_freq.claims`,
 :mod:`omr_freq.frequency` and :mod:`omr_freq.symbolic`, every picture from :mod:`omr_freq.figures`.
@@ -13,10 +15,12 @@ import datetime as _dt
 import importlib.metadata
 import math
 import platform
+import re
 import subprocess
 import tempfile
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -39,7 +43,14 @@ from .simulate import SimulationResult
 from .stability import THEOREM1_DERIVATION, THEOREM2_DERIVATION, BoundCheck
 from .symbolic import derive, to_typst
 
-__all__ = ["build_report", "typst_source"]
+__all__ = [
+    "SHOWN_IN",
+    "build_report",
+    "claim_label",
+    "first_sentence",
+    "measured_unit",
+    "typst_source",
+]
 
 _CITATION = (
     'Ren, Ding, Ma, "A structure-improved extended state observer based control with '
@@ -112,32 +123,178 @@ def _commit() -> str:
     return f"{sha}{' with uncommitted changes' if dirty else ''}"
 
 
+_VERDICT_COLORS = {  # (text, cell fill): dark text on a light fill stays legible in print
+    "holds": ('rgb("#116329")', 'rgb("#dafbe1")'),
+    "partly": ('rgb("#7d4e00")', 'rgb("#fff1c2")'),
+    "fails": ('rgb("#a40e26")', 'rgb("#ffdcd7")'),
+}
+
+
 def _verdict_mark(v: str) -> str:
-    color = {"holds": 'rgb("#1a7f37")', "fails": 'rgb("#cf222e")', "partly": 'rgb("#9a6700")'}
-    return f'#text(fill: {color[v]}, weight: "bold")[{v}]'
+    return f'#text(fill: {_VERDICT_COLORS[v][0]}, weight: "bold")[{v}]'
 
 
-def _measured_text(c: Claim) -> str:
-    return "\n".join(f"{k} = {_num(v, 5)}" for k, v in c.measured.items())
+def _verdict_cell(v: str) -> str:
+    return f"table.cell(fill: {_VERDICT_COLORS[v][1]})[{_verdict_mark(v)}]"
+
+
+#: Where the report shows each claim: claim id -> typst label of the section or figure. A claim
+#: not listed here, or whose section a build leaves out, points to its ledger entry instead.
+SHOWN_IN: Mapping[str, str] = MappingProxyType({
+    "fig5-lowest-hf-attenuation": "fig-bode",
+    "fig5-phase-lag-reduction": "fig-reduction",
+    "bandwidth-ordering": "sec-frequency",
+    "eq15-seso-poles": "sec-derivation-seso",
+    "eq33-36-disturbance-tfs": "sec-derivations",
+    "fig6-no-posture-peaking": "fig-est_peaking-posture",
+    "fig7-seso-almost-no-peaking": "fig-est_peaking-velocity",
+    "fig6-7-faster-convergence": "sec-estimation",
+    "fig8-accuracy-50pct": "fig-est_sinusoid",
+    "fig9-stochastic": "fig-est_stochastic",
+    "theorem1-bound": "sec-theorems",
+    "theorem2-bound": "sec-theorems",
+    "table2-circle": "sec-tracking",
+    "table3-square": "sec-tracking",
+    "npd-contribution": "sec-tracking",
+    "fig11-teso-initial-peaking": "fig-dist_circle",
+    "fig12-square-corners": "fig-err_square",
+    "remark1-lower-gains": "sec-relate",
+    "tables-realistic-robot": "sec-sampled",
+    "seso-noise-drawback": "sec-noise",
+    "equal-noise-advantage": "sec-equal-noise",
+})  # fmt: skip
+
+# Words after which a full stop does not end a sentence ("Fig. 5", "e.g. SESO").
+_ABBREVIATIONS = frozenset(
+    {"fig", "figs", "eq", "eqs", "sec", "secs", "tab", "ref", "no", "e.g", "i.e", "cf", "vs",
+     "approx", "resp"}
+)  # fmt: skip
+_SENTENCE_END = re.compile(r"[.!?](?=\s+[A-Z(\[])")
+_LABEL_DEF = re.compile(r"<((?:sec|fig|claim)-[A-Za-z0-9_.:-]+)>")
+
+
+def first_sentence(text: str) -> str:
+    """The first sentence of ``text`` (all of it if it has one sentence).
+
+    A full stop ends a sentence when whitespace and a capital follow and the word before it is
+    not an abbreviation such as "Fig." or "e.g.".
+    """
+    text = " ".join(text.split())
+    for m in _SENTENCE_END.finditer(text):
+        word = text[: m.start()].rsplit(" ", 1)[-1].lower()
+        if word not in _ABBREVIATIONS:
+            return text[: m.end()]
+    return text
+
+
+def claim_label(claim_id: str) -> str:
+    """The typst label of a claim's entry in the ledger appendix."""
+    return "claim-" + re.sub(r"[^A-Za-z0-9_-]", "-", claim_id)
+
+
+# Units of measured quantities, from their names: the first matching pattern wins, "-" marks a
+# ratio, fraction or count, and a name matching none gets no unit (its explanation says).
+_UNIT_RULES: tuple[tuple[str, str], ...] = (
+    (r"ratio|_over_|speedup|symbolic_match|fraction|geomean|_n_of_|seeds|^n_", "-"),
+    (r"_db_dec", "dB/dec"),
+    (r"_db", "dB"),
+    (r"_pct", "%"),
+    (r"_deg|phase_", "deg"),
+    (r"_rad_s|bandwidth|^wo_|pole", "rad/s"),
+    (r"rise_time|settling_time", "s"),
+    (r"iae_xy", "m s"),
+    (r"iae_theta", "rad s"),
+    (r"mae_xy|tracking_error", "m"),
+    (r"mae_theta", "rad"),
+    (r"voltage", "V"),
+    (r"variation_rate", "N/s"),
+    (r"estimation_error|trend_error|std_F_hat|steady_amplitude|_effect|initial_peak|later_max"
+     r"|^max_error_", "N"),
+)  # fmt: skip
+
+
+def measured_unit(key: str) -> str:
+    """The unit of a measured quantity, read from its name (``""`` where the name fixes none)."""
+    for pattern, unit in _UNIT_RULES:
+        if re.search(pattern, key):
+            return unit
+    return ""
+
+
+def _page_ref(label: str) -> str:
+    return f'#link(<{label}>)[#text(fill: rgb("#0b4f9c"))[#context locate(<{label}>).page()]]'
+
+
+def _front_table(claims: Sequence[Claim], labels: frozenset[str]) -> str:
+    """One row per claim, in ledger order: what the paper says, its number, ours, the verdict."""
+    rows = []
+    for c in claims:
+        entry = claim_label(c.id)
+        shown = SHOWN_IN.get(c.id, entry)
+        shown = shown if shown in labels else entry
+        claim_cell = (
+            f'#link(<{entry}>)[#text(weight: "bold")[{_s(c.id)}]] \\ '
+            f"#text(fill: luma(90))[{_s(c.source)}]"
+        )
+        says = c.summary or first_sentence(c.statement)
+        rows.append(
+            f"[{claim_cell}], {_cell(says)}, {_cell(c.paper_value or '—')}, "
+            f"{_cell(c.our_value or '—')}, {_verdict_cell(c.verdict)}, "
+            f"{_cell(first_sentence(c.explanation) or '—')}, [{_page_ref(shown)}]"
+        )
+    head = ", ".join(
+        f"[*{h}*]" for h in ("claim", "the paper says", "paper", "ours", "verdict", "why", "p.")
+    )
+    return (
+        "#[\n#set text(size: 7.5pt)\n#set par(justify: false, leading: 0.5em)\n"
+        "#set table.cell(breakable: false)\n"
+        "#table(columns: (1.15fr, 1.7fr, 0.85fr, 0.95fr, auto, 2.5fr, auto), inset: 3pt,\n"
+        "  stroke: 0.4pt + luma(180), fill: (_, y) => if y == 0 { luma(235) },\n"
+        f"  table.header({head}),\n  " + ",\n  ".join(rows) + ")\n]"
+    )
+
+
+def _measured_table(c: Claim) -> str:
+    """The measured values of one claim as quantity | value | unit, in two halves if long."""
+    items = [(k, _num(v, 5), measured_unit(k)) for k, v in c.measured.items()]
+    if not items:
+        return "No measured values.\n"
+    halves = 2 if len(items) > 10 else 1
+    n = -(-len(items) // halves)
+    cols = [items[i * n : (i + 1) * n] for i in range(halves)]
+    rows = []
+    for i in range(n):
+        row: list[str] = []
+        for col in cols:
+            row += list(col[i]) if i < len(col) else ["", "", ""]
+        rows.append(row)
+    align = ", ".join(["left, right, left"] * halves)
+    head = ", ".join(f"[*{h}*]" for h in ("quantity", "value", "unit") * halves)
+    body = ",\n  ".join(", ".join(_cell(x) for x in row) for row in rows)
+    # A heavier rule between the two halves, so each reads as its own three columns.
+    vline = "table.vline(x: 3, stroke: 1.2pt + luma(120)),\n  " if halves == 2 else ""
+    return (
+        f"#[\n#set text(size: 7.5pt)\n#table(columns: {3 * halves}, align: ({align}), "
+        "inset: 3pt,\n  stroke: 0.4pt + luma(180), fill: (_, y) => if y == 0 { luma(235) },\n  "
+        f"{vline}table.header({head}),\n  {body})\n]\n"
+    )
 
 
 def _ledger(claims: Sequence[Claim]) -> str:
-    rows = []
+    """The ledger appendix: each claim in full, its measured values as a table."""
+    parts = []
     for c in claims:
-        rows.append([
-            _s(c.id), _s(c.source), _s(c.statement), _s(_measured_text(c)), _s(c.threshold),
-            _verdict_mark(c.verdict),
-        ])  # fmt: skip
-    table = _table(
-        ["id", "source", "paper's statement", "computed", "threshold", "verdict"],
-        rows,
-        columns="(1.1fr, 0.8fr, 1.7fr, 1.7fr, 1.4fr, auto)",
-        raw=True,
-    )
-    notes = "\n".join(f"- *{c.id}* ({c.verdict}): {_s(c.explanation)}" for c in claims)
+        parts.append(
+            f"== {_s(c.id)}: {_verdict_mark(c.verdict)} <{claim_label(c.id)}>\n"
+            f"*Source:* {_s(c.source)}. *The paper:* {_s(c.statement)}\n\n"
+            f"*Rule:* {_s((c.threshold or 'none stated').rstrip('.'))}.\n\n"
+            f"*Why:* {_s(c.explanation)}\n\n"
+            f"{_measured_table(c)}"
+        )
     return (
-        f"#[\n#set text(size: 7pt)\n#set par(justify: false)\n{table}]\n\n"
-        f"Notes on each claim:\n\n{notes}\n"
+        "Each claim with its rule, its explanation and every number it measured. Units follow "
+        "from each quantity's name; - marks a ratio or a count, a blank a unit the name does "
+        "not fix (see the explanation).\n\n" + "\n".join(parts)
     )
 
 
@@ -156,7 +313,7 @@ def _derivations() -> str:
             for xh, eq in zip(sp_.estimates, sp_.equations, strict=True)
         )
         parts.append(f"""
-=== {sp_.title} ({sp_.source}), driven by {_s(sp_.measured_label)}
+=== {sp_.title} ({sp_.source}), driven by {_s(sp_.measured_label)} <sec-derivation-{name}>
 Observer as printed (estimates hat, errors tilde):
 $ {eqs} $
 Error dynamics $dot(tilde(x)) = A tilde(x) + E dot(F)$ derived from them:
@@ -274,7 +431,7 @@ def _time_domain_section(
     fig_paths: dict[str, str], td: TimeDomainResults, captions: Captions
 ) -> str:
     figs = "\n".join(
-        f'#figure(image("{fig_paths[key]}", width: {width}), caption: [{_s(caption)}])'
+        f'#figure(image("{fig_paths[key]}", width: {width}), caption: [{_s(caption)}]) <fig-{key}>'
         for key, width, caption in captions
     )
     return f"""
@@ -286,12 +443,12 @@ reference's corners, with each observer driven only by measured signals. The sce
 Fig. 9 uses $F_x = C_(11) dot(x) + d_x$ (the unknown part $d_x$ added to the coupling term);
 `scenarios.run(..., total="given")` gives the other reading.
 
-== Disturbance estimation (Figs. 6-9)
+== Disturbance estimation (Figs. 6-9) <sec-estimation>
 {_estimation_table(td.estimation)}
 Settling: $|e_f|$ within 2 % of $max|F|$ for the rest of the record (`inf`: never, as for the
 sinusoid, where every observer keeps a steady amplitude error).
 
-== Trajectory tracking (Tables 2 and 3): every observer with every controller
+== Trajectory tracking (Tables 2 and 3): every observer with every controller <sec-tracking>
 {_matrix_table(td.matrix)}
 The paper's experiments give, for TESO+LPD / SESO+NPD, IAExy 1.1194 / 0.2669 and 1.0624 /
 0.3110 m s (circle / square): our simulated absolute values are smaller (no friction, noise,
@@ -299,7 +456,7 @@ sampling or delay in the model), so the ledger compares ratios and orderings.
 
 {figs}
 
-== Theorems 1 and 2
+== Theorems 1 and 2 <sec-theorems>
 {_bounds_table(td.bounds)}
 {_prose(THEOREM1_DERIVATION)}
 
@@ -401,7 +558,7 @@ def _sampled_section(fig_paths: dict[str, str], rr: RealRobotResults) -> str:
     b = REALISTIC
     s, fr, mm = b.sensors, b.friction, b.mismatch
     return f"""
-== The sampled-data loop: the robot as built
+== The sampled-data loop: the robot as built <sec-sampled>
 The continuous robot runs with the controller and a discrete observer (current form) at
 $T_s$ = {1e3 * b.Ts:g} ms, a zero-order hold on the wheel voltages, and in the *realistic* case
 OptiTrack position noise ({s.sigma_xy_mm:g} mm, {s.sigma_theta_mrad:g} mrad), velocity from a
@@ -417,7 +574,7 @@ ordering of the pairs, and SESO+NPD's advantage of about three on IAExy, survive
 #figure(image("{fig_paths["sweeps"]}", width: 100%),
   caption: [How the TESO+LPD / SESO+NPD ratio of each index moves along each sweep of the
   realistic robot (circle; > 1: SESO+NPD tracks better). A transport delay of 30-40 samples
-  is where SESO+NPD loses.])
+  is where SESO+NPD loses.]) <fig-sweeps>
 """
 
 
@@ -452,16 +609,16 @@ in *current* form (the estimate at step $k$ uses $y_k$) and *predictive* form (u
 disturbance path is evaluated with the force held and the plant sampled exactly.
 #figure(image("{fig_paths["dbode"]}", width: 80%),
   caption: [SESO at $T_s$ = {1e3 * rr.Ts_s:g} ms: discrete $F -> hat(F)$ beside the continuous
-  one.])
+  one.]) <fig-dbode>
 #figure(image("{fig_paths["tssweep"]}", width: 100%),
   caption: [How far each discretization moves the phase (at 5 rad/s) and the bandwidth as $T_s$
-  grows ($omega_o$ = 5 rad/s).])
+  grows ($omega_o$ = 5 rad/s).]) <fig-tssweep>
 DC gain of $hat(F)/F$ at $T_s$ = {1e3 * rr.Ts_s:g} ms (1 = unbiased; `inf`: a plant integrator is
 not cancelled, so the estimate of a constant force drifts, as for TESO discretized by zero-order
 hold, which treats the position as held between samples):
 {_dc_gain_table(rr.sweep, rr.Ts_s)}
 
-== The noise trade-off at equal noise
+== The noise trade-off at equal noise <sec-equal-noise>
 The paper names noise tolerance as SESO's only drawback without a number (ledger:
 `seso-noise-drawback`). Here every observer is tuned to pass the same noise into $hat(F)$ as SESO at
 $omega_o$ = 5 rad/s, in the paper's LPD loop ($T_s$ = {1e3 * rr.Ts_s:g} ms, position noise 2 mm;
@@ -471,7 +628,7 @@ position by a backward difference). Then lag and speed are compared (ledger:
 {_equal_noise_table(rr.equal_noise)}
 #figure(image("{fig_paths["eqnoise"]}", width: 80%),
   caption: [Bandwidth and phase lag at equal noise: the observer with the least noise per unit of
-  bandwidth can afford the highest $omega_o$.])
+  bandwidth can afford the highest $omega_o$.]) <fig-eqnoise>
 {_equal_noise_verdict(rr.equal_noise)} SESO's direct feed-through of the velocity
 innovation passes white noise unfiltered, so matching its noise lets TESO and RESO raise
 $omega_o$ until they are at least as fast: its advantage at equal $omega_o$ is bought with noise.
@@ -553,21 +710,23 @@ def typst_source(
     ``mc_accuracy`` (max |q| error of sampled campaign runs, m, per campaign) is optional.
     """
     v = _versions()
-    counts = {k: sum(c.verdict == k for c in claims) for k in ("holds", "partly", "fails")}
     built = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     commit = _commit()  # two git calls: once per report
     version_rows = [[k, val] for k, val in v.items()] + [["commit", commit], ["built", built]]
-    seso = derive("seso")
-    time_domain = _time_domain_section(fig_paths, td, td_captions) if td is not None else ""
-    real_robot = _real_robot_section(fig_paths, rr) if rr is not None else ""
-    robustness = _robustness_section(fig_paths, mc, mc_accuracy) if mc is not None else ""
+    chapters = (
+        _time_domain_section(fig_paths, td, td_captions) if td is not None else "",
+        _robustness_section(fig_paths, mc, mc_accuracy) if mc is not None else "",
+        _real_robot_section(fig_paths, rr) if rr is not None else "",
+    )
+    body = _body(fig_paths, claims, cmp, params, chapters, version_rows)
+    labels = frozenset(_LABEL_DEF.findall(body))
     return f"""
 #set document(title: "omr_freq report")
 #set page(paper: "a4", margin: (x: 2cm, y: 2cm), numbering: "1")
 #set text(size: 10pt)
 #set heading(numbering: "1.1")
 #set par(justify: true)
-#show link: underline
+#show link: it => if type(it.dest) == str {{ underline(it) }} else {{ it }}
 
 #align(center)[
   #text(size: 17pt, weight: "bold")[omr_freq: the SESO paper, computed and checked]
@@ -576,13 +735,39 @@ def typst_source(
   #v(2pt)
   #text(size: 9pt)[{_s(f"omr_freq {v['omr_freq']}, commit {commit}, built {built}")}]
 ]
+{_front_matter(claims, cmp.wo, labels)}
+{body}"""
 
-#block(fill: luma(245), inset: 8pt, radius: 3pt)[
-*Ledger summary:* {counts["holds"]} claims hold, {counts["partly"]} partly, {counts["fails"]} fail
-(observer bandwidth $omega_o = {cmp.wo:g}$ rad/s). Every number below is computed from the model
-when this report is built; no expected value is typed in.
-]
 
+def _front_matter(claims: Sequence[Claim], wo: float, labels: frozenset[str]) -> str:
+    """The report's opening: the verdict counts and the table of every claim."""
+    counts = {k: sum(c.verdict == k for c in claims) for k in ("holds", "partly", "fails")}
+    return f"""
+#heading(numbering: none, outlined: false)[The paper's claims at a glance]
+{len(claims)} claims, in the ledger's order: {_verdict_mark("holds")} {counts["holds"]},
+{_verdict_mark("partly")} {counts["partly"]}, {_verdict_mark("fails")} {counts["fails"]}
+(observer bandwidth $omega_o = {wo:g}$ rad/s). Each verdict follows from a rule stated before
+measuring; every number is computed from the model when this report is built, none is typed in.
+_paper_: the paper's number or words; _ours_: our headline number; _p._: the page that shows the
+claim (the claim's id links to its entry in the ledger, @ledger, with every measured value).
+#v(2pt)
+{_front_table(claims, labels)}
+#pagebreak(weak: true)
+"""
+
+
+def _body(
+    fig_paths: dict[str, str],
+    claims: Sequence[Claim],
+    cmp: FrequencyComparison,
+    params: RobotParams,
+    chapters: tuple[str, str, str],
+    version_rows: list[list[str]],
+) -> str:
+    """Everything after the front table; ``chapters``: time domain, robustness, real robot."""
+    seso = derive("seso")
+    time_domain, robustness, real_robot = chapters
+    return f"""
 = What the paper claims
 The paper compares three extended state observers for a three-wheeled omnidirectional robot:
 the traditional ESO (TESO, driven by the posture error), a reduced-order ESO (RESO, driven by the
@@ -590,19 +775,20 @@ velocity error) and the structure-improved ESO (SESO, whose second equation is d
 disturbance-estimation error). In the frequency domain (Sec. 4.1, Fig. 5) it claims that SESO has
 the lowest high-frequency attenuation (the fastest response, at the price of noise tolerance), that
 it reduces the phase lag by more than 60 % against TESO at high frequency, and (Eq. 15) that its
-error dynamics have both poles at $-omega_o$. Section @ledger holds each claim with our numbers.
+error dynamics have both poles at $-omega_o$. The ledger (@ledger) holds each claim with our
+numbers.
 
 = Robot parameters (Sec. 4.2)
 {_params_table(params)}
 
-= Derivations (SymPy, from the observer equations)
+= Derivations (SymPy, from the observer equations) <sec-derivations>
 Each observer is given to SymPy only as the equations of Sec. 3.1; the error dynamics, the
 characteristic polynomials and all transfer functions below are derived, once with general gains
 and once with the bandwidth gains. All gain matrices are diagonal, so each channel $j$ is one scalar
 system with inertia $M = M_j$.
 {_derivations()}
 
-=== How the three relate
+=== How the three relate <sec-relate>
 For every observer the derivation gives $hat(F)/T = Q(s)$ and $hat(F)/Y = -M s^k Q(s)$, with $k$ the
 number of integrations from force to the measured signal, so each observer computes
 $ hat(F) = Q(s) (tau - M s^k y), quad Q_"TESO" = (omega_o/(s + omega_o))^3, quad
@@ -612,27 +798,29 @@ bandwidth gains SESO's realization has exactly RESO's state matrices and adds a 
 feed-through of the velocity innovation, $D_r = {to_typst(seso.realization_wo.D)}$: this is why its
 noise gain does not roll off.
 
-= Frequency domain (Fig. 5 and beyond)
+= Frequency domain (Fig. 5 and beyond) <sec-frequency>
 #figure(image("{fig_paths["bode"]}", width: 88%),
   caption: [Bode diagrams of $F -> hat(F)$ at $omega_o = {cmp.wo:g}$ rad/s (Fig. 5). Phase unwrapped
-  from the poles and zeros.])
+  from the poles and zeros.]) <fig-bode>
 {_frequency_table(cmp)}
 The -3 dB bandwidth is the first frequency where $|G|$ is $1/sqrt(2)$ of its DC value. Step metrics
 use an explicit horizon of $30/omega_o$.
 #figure(image("{fig_paths["reduction"]}", width: 80%),
   caption: [Phase-lag reduction against TESO. With all poles at $-omega_o$ the lag is
-  $k arctan(omega/omega_o)$, so the reductions are constant: 1 - 1/3 for SESO, 1 - 2/3 for RESO.])
+  $k arctan(omega/omega_o)$, so the reductions are constant: 1 - 1/3 for SESO, 1 - 2/3 for
+  RESO.]) <fig-reduction>
 #figure(image("{fig_paths["step"]}", width: 80%),
-  caption: [Response of $hat(F)$ to a unit step of $F$; dots mark the 10-90 % rise times.])
+  caption: [Response of $hat(F)$ to a unit step of $F$; dots mark the 10-90 % rise
+  times.]) <fig-step>
 #figure(image("{fig_paths["sweep"]}", width: 80%),
   caption: [Bandwidth and phase at 10 rad/s as functions of $omega_o$: the ordering holds for every
-  $omega_o$.])
+  $omega_o$.]) <fig-sweep>
 
-== Noise sensitivity: the drawback the paper names but does not quantify
+== Noise sensitivity: the drawback the paper names but does not quantify <sec-noise>
 #figure(image("{fig_paths["noise"]}", width: 100%),
   caption: [Measurement noise to $hat(F)$. Left: noise on the signal each observer is driven by
   (position for TESO, velocity for RESO and SESO). Right: position noise with velocity formed as
-  $s q$.])
+  $s q$.]) <fig-noise>
 SESO's noise gain tends to $M omega_o$ = {_num(cmp["seso"].noise_hf_gain, 4)} N s/m at high
 frequency (a constant: white velocity noise passes unattenuated into $hat(F)$), while TESO's and
 RESO's fall at -20 dB/decade. If velocity is formed by differentiating position, SESO's gain to
@@ -642,7 +830,7 @@ paper's experiments used, and the comparison at equal noise is left to a later c
 {time_domain}
 {robustness}
 {real_robot}
-= Claims ledger <ledger>
+= Claims ledger: rules, explanations and every measured value <ledger>
 {_ledger(claims)}
 
 = Build

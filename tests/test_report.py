@@ -1,38 +1,245 @@
-"""The PDF report builds in a temporary folder, carries the ledger's verdicts, and is atomic."""
+"""The PDF report: opens with the table of every claim, keeps the ledger in full, is atomic."""
 
 from __future__ import annotations
 
+import math
 import re
 
 import pytest
+import typst
 from pypdf import PdfReader
 
 from omr_freq import report
-from omr_freq.claims import evaluate_claims
+from omr_freq.claims import CLAIM_IDS, Claim, evaluate_claims
 from omr_freq.errors import ReportError
 from omr_freq.frequency import compare
 from omr_freq.params import RobotParams
 
+_FIGS = ("bode", "reduction", "step", "noise", "sweep")
+_FRONT_HEADER = "The paper's claims at a glance"
+
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
+    """The full report, and the typst source it was compiled from."""
     out = tmp_path_factory.mktemp("rep") / "omr_freq_report.pdf"
     msgs: list[str] = []
-    report.build_report(out, progress=msgs.append)
-    return out, msgs
+    sources: list[str] = []
+    original = report.typst_source
+
+    def keep(*args, **kwargs):
+        sources.append(original(*args, **kwargs))
+        return sources[-1]
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(report, "typst_source", keep)
+        report.build_report(out, progress=msgs.append)
+    return out, msgs, sources[0]
+
+
+@pytest.fixture(scope="module")
+def cmp():
+    return compare(5.0)
+
+
+def _pages(path) -> list[str]:
+    # typst sets apostrophes as typographic quotes; compare with the plain ones of the source.
+    return [(p.extract_text() or "").replace("\u2019", "'") for p in PdfReader(path).pages]
 
 
 def _text(path) -> str:
-    return "\n".join(page.extract_text() or "" for page in PdfReader(path).pages)
+    return "\n".join(_pages(path))
 
 
-def test_report_contains_ledger_verdicts(built):
-    path, msgs = built
-    text = re.sub(r"\s+", " ", _text(path))
+def _fake_claims() -> list[Claim]:
+    """Three claims, one per verdict; the last leaves the front-table fields empty."""
+    return [
+        Claim(
+            id="fig5-lowest-hf-attenuation",  # shown in a section this source contains
+            source="Fig. 5",
+            statement="A long statement. Its second sentence.",
+            measured={"bandwidth_teso": 2.5, "ratio_x": 3.0, "mystery": 1.0},
+            threshold="a rule",
+            verdict="holds",
+            explanation="Because it is so. More detail follows.",
+            summary="one line",
+            paper_value="> 60 %",
+            our_value="66.7 %",
+        ),
+        Claim(
+            id="fig6-no-posture-peaking",  # its section needs the time-domain results
+            source="Fig. 6",
+            statement="Peaking vanishes.",
+            verdict="partly",
+            explanation="Only one part holds. Details.",
+            summary="no peaking",
+            paper_value="none",
+            our_value="10 N",
+        ),
+        Claim(
+            id="zz-unlisted",
+            source="Sec. 9 (an invented claim)",
+            statement="First sentence of the paper's words, e.g. SESO wins. Not this one.",
+            measured={f"q{i}": float(i) for i in range(13)},  # long: typeset in two halves
+            verdict="fails",
+            explanation="It fails for Fig. 3 reasons. Not in the table.",
+        ),
+    ]
+
+
+def _front(src: str) -> str:
+    start = src.index(_FRONT_HEADER)
+    return src[start : src.index("#pagebreak", start)]
+
+
+def _rows(front: str) -> list[str]:
+    return [ln for ln in front.splitlines() if ln.lstrip().startswith("[#link(<claim-")]
+
+
+def _fake_source(cmp, claims) -> str:
+    return report.typst_source({k: f"{k}.svg" for k in _FIGS}, claims, cmp, RobotParams())
+
+
+def _rgb(hexcolor: str) -> tuple[int, int, int]:
+    return tuple(int(hexcolor[i : i + 2], 16) for i in (1, 3, 5))  # type: ignore[return-value]
+
+
+def test_front_table_has_one_row_per_claim_in_order_with_verdict_colours(cmp):
+    claims = _fake_claims()
+    src = _fake_source(cmp, claims)
+    front = _front(src)
+    assert src.index(_FRONT_HEADER) < src.index("= Robot parameters"), "front table not first"
+    rows = _rows(front)
+    assert [re.search(r"<claim-([^>]+)>", r).group(1) for r in rows] == [c.id for c in claims]
+    fills = [
+        _rgb(re.search(r'table\.cell\(fill: rgb\("(#[0-9a-f]{6})"\)', r).group(1)) for r in rows
+    ]
+    (gr, gg, gb), (ar, ag, ab), (rr, rg, rb) = fills
+    assert gg > gr and gg > gb, f"holds is not green: {fills[0]}"
+    assert ar > ab and ag > ab and ar >= ag, f"partly is not amber: {fills[1]}"
+    assert rr > rg and rr > rb, f"fails is not red: {fills[2]}"
+    for row, c in zip(rows, claims, strict=True):
+        assert f"[{c.verdict}]" in row
+
+
+def test_front_table_fields_and_fallbacks(cmp):
+    claims = _fake_claims()
+    rows = _rows(_front(_fake_source(cmp, claims)))
+    full, partial, empty = rows
+    assert '"one line"' in full and '"> 60 %"' in full and '"66.7 %"' in full
+    assert '"Because it is so."' in full and "More detail" not in full, "why = first sentence"
+    # Page: the section that shows the claim where the document has it, else the ledger entry.
+    assert "locate(<fig-bode>)" in full
+    assert "locate(<claim-fig6-no-posture-peaking>)" in partial, "absent section: ledger"
+    assert "locate(<claim-zz-unlisted>)" in empty
+    # Empty summary: the statement's first sentence; empty numbers: a dash.
+    assert '"First sentence of the paper\'s words, e.g. SESO wins."' in empty
+    assert "Not this one" not in empty and empty.count('"—"') == 2
+    assert '"It fails for Fig. 3 reasons."' in empty
+
+
+def test_ledger_appendix_tables_the_measured_values(cmp):
+    claims = _fake_claims()
+    src = _fake_source(cmp, claims)
+    ledger = src[src.index("<ledger>") :]
+    for c in claims:
+        assert f"<{report.claim_label(c.id)}>" in ledger
+    assert '[#"bandwidth_teso"], [#"2.5"], [#"rad/s"]' in ledger
+    assert '[#"ratio_x"], [#"3"], [#"-"]' in ledger
+    assert '[#"mystery"], [#"1"], [#""]' in ledger, "a unit the name does not fix stays blank"
+    # Thirteen values: two halves of seven rows, q0 beside q7, the last row half empty.
+    assert '[#"q0"], [#"0"], [#""], [#"q7"], [#"7"], [#""]' in ledger
+    assert '[#"q6"], [#"6"], [#""], [#""], [#""], [#""]' in ledger
+    assert "table.vline(x: 3" in ledger
+    assert "key = value" not in ledger and "bandwidth_teso = " not in ledger
+
+
+def test_small_report_compiles_and_opens_with_the_table(cmp, tmp_path):
+    claims = _fake_claims()
+    for k in _FIGS:
+        (tmp_path / f"{k}.svg").write_text(
+            '<svg xmlns="http://www.w3.org/2000/svg" width="40" height="20"/>', encoding="utf-8"
+        )
+    (tmp_path / "r.typ").write_text(_fake_source(cmp, claims), encoding="utf-8")
+    pdf = tmp_path / "r.pdf"
+    typst.compile(str(tmp_path / "r.typ"), output=str(pdf), root=str(tmp_path))
+    pages = _pages(pdf)
+    first = re.sub(r"-\s+", "-", pages[0])  # ids break across lines after their hyphens
+    assert _FRONT_HEADER in first and "the paper says" in first
+    positions = [first.index(c.id) for c in claims]
+    assert positions == sorted(positions), "front-table rows out of ledger order"
+    text = "\n".join(pages)
+    assert text.index(_FRONT_HEADER) < text.index("Robot parameters")
+    # The page column of the claim shown in the Bode figure names the figure's page.
+    bode_page = next(i for i, t in enumerate(pages, 1) if "Bode diagrams of" in t)
+    row = first[positions[0] : positions[1]]
+    assert row.split()[-1] == str(bode_page), f"row {row!r} does not end with page {bode_page}"
+
+
+@pytest.mark.parametrize(
+    ("text", "first"),
+    [
+        ("One. Two.", "One."),
+        ("As Fig. 5 shows, it holds. Then more.", "As Fig. 5 shows, it holds."),
+        ("A gain of 8.3 x. Next.", "A gain of 8.3 x."),
+        ("Both, e.g. SESO and RESO, win. B.", "Both, e.g. SESO and RESO, win."),
+        ("no capital after. the end", "no capital after. the end"),
+        ("Eqs. (33)-(36) match.  (Then) a note.", "Eqs. (33)-(36) match."),
+        ("", ""),
+    ],
+)
+def test_first_sentence(text, first):
+    assert report.first_sentence(text) == first
+
+
+@pytest.mark.parametrize(
+    ("key", "unit"),
+    [
+        ("attenuation_db_teso", "dB"),
+        ("hf_slope_db_dec_seso", "dB/dec"),
+        ("ratio_iae_xy", "-"),
+        ("paper_iae_xy_seso_npd", "m s"),
+        ("circle_teso_lpd_mae_theta", "rad"),
+        ("peak_over_initial_teso", "-"),
+        ("std_F_hat_seso_position_only", "N"),
+        ("wo_teso_velocity_sensor", "rad/s"),
+        ("settling_time_seso_case2", "s"),
+        ("counterexample_observed", ""),
+    ],
+)
+def test_measured_unit(key, unit):
+    assert report.measured_unit(key) == unit
+
+
+def test_every_ledger_claim_names_where_it_is_shown():
+    missing = [cid for cid in CLAIM_IDS if cid not in report.SHOWN_IN]
+    assert not missing, f"add these claims to report.SHOWN_IN: {missing}"
+
+
+def test_report_opens_with_the_claims_table(built):
+    path, msgs, src = built
     assert msgs, "no progress messages"
-    for c in evaluate_claims(5.0):
-        # Long ids may be hyphenated across table lines; the explanation list repeats each id.
-        assert f"{c.id} ({c.verdict})" in text, f"report lacks '{c.id} ({c.verdict})'"
+    claims = evaluate_claims(5.0)
+    front = _front(src)
+    ids = [re.search(r"<claim-([^>]+)>", r).group(1) for r in _rows(front)]
+    assert ids == [report.claim_label(c.id)[len("claim-") :] for c in claims]
+    # Every claim's page points to the section or figure that shows it, all present here.
+    labels = set(re.findall(r"<((?:sec|fig)-[A-Za-z0-9_.:-]+)>\n?", src))
+    for c in claims:
+        assert report.SHOWN_IN[c.id] in labels, f"{c.id}: label {report.SHOWN_IN[c.id]} absent"
+        assert f"locate(<{report.SHOWN_IN[c.id]}>)" in front
+    pages = _pages(path)
+    text = re.sub(r"\s+", " ", "\n".join(pages))
+    assert _FRONT_HEADER in pages[0] and "the paper says" in pages[0]
+    assert text.index(_FRONT_HEADER) < text.index("Robot parameters")
+    for c in claims:
+        # The ledger entry's heading carries the id and the verdict.
+        assert f"{c.id}: {c.verdict}" in text, f"report lacks '{c.id}: {c.verdict}'"
+
+
+def test_report_contains_every_chapter(built):
+    path, _, _ = built
+    text = re.sub(r"\s+", " ", _text(path))
     assert "Claims ledger" in text and "Derivations" in text
     assert "Time domain" in text and "Theorems 1 and 2" in text
     for name in (
@@ -48,7 +255,7 @@ def test_report_contains_ledger_verdicts(built):
 
 
 def test_report_has_vector_figures(built):
-    path, _ = built
+    path, _, _ = built
     reader = PdfReader(path)
     assert len(reader.pages) >= 4
     # SVG figures are embedded as vector XObjects, not raster images.
@@ -70,13 +277,30 @@ def test_failed_build_leaves_no_file(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == [], "a failed build left files behind"
 
 
-def test_typst_source_escapes_text():
-    cmp = compare(5.0)
-    src = report.typst_source(
-        {k: f"{k}.svg" for k in ("bode", "reduction", "step", "noise", "sweep")},
-        evaluate_claims(5.0),
-        cmp,
-        RobotParams(),
-    )
+def test_typst_source_escapes_text(cmp):
+    src = _fake_source(cmp, evaluate_claims(5.0, time_domain=False))
     assert '#"' in src and "#table(" in src
     assert src.count("#figure(") == 5, "without time-domain results only the five figures"
+
+
+def test_frequency_claims_fill_the_front_table_with_closed_form_numbers():
+    wo = 5.0
+    by_id = {c.id: c for c in evaluate_claims(wo, time_domain=False)}
+    assert len(by_id) == 5
+    for c in by_id.values():
+        assert c.summary and c.paper_value and c.our_value, f"{c.id}: empty front-table field"
+        why = report.first_sentence(c.explanation)
+        assert why and why != c.explanation, f"{c.id}: no one-sentence why before the details"
+    # |wo/(s + wo)|^k at s = 10j wo is 101^(-k/2): 20.04 k dB of attenuation.
+    att = {k: 10 * k * math.log10(101) for k in (1, 2, 3)}
+    assert by_id["fig5-lowest-hf-attenuation"].our_value == (
+        f"SESO {att[1]:.1f}, RESO {att[2]:.1f}, TESO {att[3]:.1f} dB at 10 wo"
+    )
+    # The -3 dB frequency of (wo/(s + wo))^k is wo sqrt(2^(1/k) - 1).
+    bw = {k: wo * math.sqrt(2 ** (1 / k) - 1) for k in (1, 2, 3)}
+    assert by_id["bandwidth-ordering"].our_value == (
+        f"SESO {bw[1]:.2f}, RESO {bw[2]:.2f}, TESO {bw[3]:.2f} rad/s"
+    )
+    # Lag k atan(omega/wo): SESO (k = 1) removes 1 - 1/3 of TESO's (k = 3).
+    assert by_id["fig5-phase-lag-reduction"].our_value.startswith(f"{100 * (1 - 1 / 3):.1f} %")
+    assert by_id["eq15-seso-poles"].our_value == f"poles {-wo:.4g}, {-wo:.4g} rad/s"
