@@ -221,8 +221,20 @@ def test_report_opens_with_the_claims_table(built):
     assert msgs, "no progress messages"
     claims = evaluate_claims(5.0)
     front = _front(src)
-    ids = [re.search(r"<claim-([^>]+)>", r).group(1) for r in _rows(front)]
+    rows = _rows(front)
+    ids = [re.search(r"<claim-([^>]+)>", r).group(1) for r in rows]
     assert ids == [report.claim_label(c.id)[len("claim-") :] for c in claims]
+    # Each row's verdict cell shows the claim's verdict; one fill per verdict, distinct ones.
+    cell = re.compile(
+        r'table\.cell\(fill: (rgb\("#[0-9a-f]{6}"\))\)\[#text\(fill: [^)]*\)[^[]*\[(\w+)\]'
+    )
+    fills: dict[str, set[str]] = {}
+    for row, c in zip(rows, claims, strict=True):
+        colour, shown = cell.search(row).groups()
+        assert shown == c.verdict, f"{c.id}: front table says {shown}"
+        fills.setdefault(shown, set()).add(colour)
+    assert all(len(f) == 1 for f in fills.values()), fills
+    assert len(set.union(*fills.values())) == len(fills), f"verdicts share a colour: {fills}"
     # Every claim's page points to the section or figure that shows it, all present here.
     labels = set(re.findall(r"<((?:sec|fig)-[A-Za-z0-9_.:-]+)>\n?", src))
     for c in claims:
