@@ -12,7 +12,15 @@ import numpy as np
 
 from .errors import check_choice, check_positive
 
-__all__ = ["CHANNELS", "OBSERVERS", "Channel", "ObserverName", "RobotParams", "check_wo"]
+__all__ = [
+    "CHANNELS",
+    "OBSERVERS",
+    "Channel",
+    "ObserverName",
+    "PlantModel",
+    "RobotParams",
+    "check_wo",
+]
 
 ObserverName = Literal["teso", "reso", "seso"]
 Channel = Literal["x", "y", "theta"]
@@ -106,6 +114,48 @@ class RobotParams:
 
     def M_channel(self, channel: Channel) -> float:
         """Diagonal entry M_j of M for ``channel`` in ``"x"``, ``"y"``, ``"theta"``."""
+        check_choice("channel", channel, CHANNELS)
+        return float(self.M_diag[CHANNELS.index(channel)])
+
+
+@dataclass(frozen=True)
+class PlantModel:
+    """The parameters Eq. (1) depends on: m, Iv, L0 and the lumped p0, p1, p2.
+
+    A :class:`RobotParams` fixes p0, p1, p2 through the motor and gear data; a Monte Carlo
+    campaign perturbs them directly (``PlantModel.from_robot(p)`` then ``replace``).
+    :mod:`omr_freq.model` reads exactly these attributes, so its functions take a PlantModel too.
+
+    Parameters
+    ----------
+    m, Iv, L0
+        Mass (kg), inertia (kg m^2), radius of action of the wheels (m).
+    p0, p1, p2
+        Reflected inertia (kg), damping (N s/m), voltage-to-force gain (N/V).
+    """
+
+    m: float
+    Iv: float
+    L0: float
+    p0: float
+    p1: float
+    p2: float
+
+    def __post_init__(self) -> None:
+        units = {"m": "kg", "Iv": "kg m^2", "L0": "m", "p0": "kg", "p1": "N s/m", "p2": "N/V"}
+        for name, unit in units.items():
+            object.__setattr__(self, name, check_positive(name, getattr(self, name), unit))
+
+    @classmethod
+    def from_robot(cls, p: RobotParams) -> PlantModel:
+        """The lumped parameters of a RobotParams."""
+        return cls(p.m, p.Iv, p.L0, p.p0, p.p1, p.p2)
+
+    # One formula: RobotParams.M_diag applied to these attributes.
+    M_diag = property(RobotParams.M_diag.fget, doc="Diagonal of M: [M_x, M_y, M_theta].")
+
+    def M_channel(self, channel: Channel) -> float:
+        """Diagonal entry M_j of M for ``channel``."""
         check_choice("channel", channel, CHANNELS)
         return float(self.M_diag[CHANNELS.index(channel)])
 

@@ -169,23 +169,14 @@ def test_remark1_lower_gains_by_hand(wo):
     assert ("coefficients are lower" in c.explanation) == (wo > 1), "literal reading reported"
 
 
-def test_noise_claims(ledger):
+def test_equal_noise_solver_equalizes():
+    """The equal-noise comparison really matches each observer's F^ noise to SESO's (an
+    independent property of the solver; the verdicts are pinned in tests/test_noise.py)."""
     from omr_freq.claims_noise import SENSORS, equal_noise
 
-    drawback = ledger["seso-noise-drawback"]
-    m = drawback.measured
     for kind in SENSORS:
-        stds = [m[f"std_F_hat_{o}_{kind}"] for o in ("teso", "reso", "seso")]
-        assert (m[f"std_F_hat_seso_{kind}"] > max(stds[:2])) == (drawback.verdict == "holds"), (
-            f"{kind}: verdict {drawback.verdict} disagrees with the stds {stds}"
-        )
         c = equal_noise(kind)
         for o in ("teso", "reso"):
-            # The equal-noise solver must really equalize what it claims to.
             assert c.std_F_hat_N[o] == pytest.approx(c.target_std_N, rel=1e-6), (
                 f"{kind}/{o}: std {c.std_F_hat_N[o]} N vs target {c.target_std_N} N"
             )
-    adv = ledger["equal-noise-advantage"]
-    wins = [equal_noise(k).seso_wins() for k in SENSORS]
-    expected = "holds" if all(wins) else ("partly" if any(wins) else "fails")
-    assert adv.verdict == expected, f"verdict {adv.verdict}, SESO wins per sensor {wins}"

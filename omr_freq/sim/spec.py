@@ -21,7 +21,7 @@ from ..controllers import LPD, NPD
 from ..discrete import DESIGNS, Design, check_Ts
 from ..errors import ParameterError, check_choice, check_positive
 from ..observers import Observer
-from ..params import CHANNELS, RobotParams
+from ..params import CHANNELS, PlantModel, RobotParams
 
 __all__ = ["BACKENDS", "Loop", "Sampling", "SolveOptions"]
 
@@ -129,7 +129,7 @@ class Loop:
     duration: float
     q0: tuple[float, ...] | None = None
     q_dot0: tuple[float, ...] | None = None
-    plant: RobotParams | None = None
+    plant: RobotParams | PlantModel | None = None
     disturbance: object = None
     total: Literal["given", "coupled"] = "given"
     friction: WheelFriction = field(default_factory=WheelFriction)
@@ -156,8 +156,10 @@ class Loop:
             value = getattr(self, name)
             object.__setattr__(self, name, _tuple(name, (0.0,) * n if value is None else value,
                                                   n, unit))  # fmt: skip
-        if self.plant is not None and not isinstance(self.plant, RobotParams):
-            raise ParameterError(f"`plant` must be a RobotParams or None, got {self.plant!r}")
+        if self.plant is not None and not isinstance(self.plant, RobotParams | PlantModel):
+            raise ParameterError(
+                f"`plant` must be a RobotParams, a PlantModel or None, got {self.plant!r}"
+            )
         if not callable(self.reference) or not hasattr(self.reference, "breakpoints"):
             raise ParameterError(
                 "`reference` must be a Reference: callable (t, piece_time) -> (qd, qd', qd'') "
@@ -208,7 +210,7 @@ class Loop:
         return len(self.channels) == 3
 
     @property
-    def true_plant(self) -> RobotParams:
+    def true_plant(self) -> RobotParams | PlantModel:
         """The simulated robot's parameters."""
         return self.observer.params if self.plant is None else self.plant
 

@@ -1,0 +1,151 @@
+"""Many runs of one loop for their grid-free metrics: what a campaign integrates.
+
+A :class:`Batch` is one :class:`~omr_freq.sim.spec.Loop` packed once, and per run the blocks
+that vary (the simulated robot, the initial state, the pieces of a held disturbance).
+:func:`batch_metrics` integrates every run with the stepper of :mod:`omr_freq.sim.stepper` and
+returns the indices of :func:`metric_names` (the grid-free int |e|, RMS, max |e| and peak
+voltage of :mod:`omr_freq.sim.loop_kernels`), and for each run its status, so a failed run is
+never silently dropped. Each run's numbers depend only on its own inputs, never on the batch
+it was packed into.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import layout as L
+from ..errors import ParameterError
+from ..params import CHANNELS, PlantModel, RobotParams
+from .codegen import kernels
+from .pack import actuation_block, pack, plant_block
+from .spec import Loop, SolveOptions
+from .stepper import I_NFEV, I_SIZE, I_STATUS, I_T
+from .tableau import METHODS, tableau
+
+__all__ = ["Batch", "BatchMetrics", "batch_metrics", "batch_of", "metric_names"]
+
+Array = NDArray[np.float64]
+
+
+def metric_names(channels: tuple[str, ...]) -> tuple[str, ...]:
+    """Names of the grid-free metrics of a run over ``channels``."""
+    names = [f"{k}_{c}" for c in channels for k in ("iae", "mae", "rms")]
+    if tuple(channels) == CHANNELS:
+        names += ["iae_xy", "mae_xy", "peak_voltage"]
+    return tuple(names)
+
+
+def metrics_table(met: Array, channels: tuple[str, ...], duration: float) -> Array:
+    """Rows of raw kernel metrics [int|e|, int e^2, max|e| per channel, peak |u|] as the columns
+    of :func:`metric_names`."""
+    nc = len(channels)
+    cols = []
+    for j in range(nc):
+        cols += [met[:, j], met[:, 2 * nc + j], np.sqrt(np.maximum(met[:, nc + j], 0.0) / duration)]
+    if tuple(channels) == CHANNELS:
+        cols += [met[:, 0] + met[:, 1], np.maximum(met[:, 6], met[:, 7]), met[:, 3 * nc]]
+    return np.column_stack(cols)
+
+
+@dataclass(frozen=True, eq=False)
+class Batch:
+    """Runs of one loop: header ``ix`` and parameters ``P`` per run (rows), initial states."""
+
+    loop: Loop
+    ix: NDArray[np.int64]
+    P: Array
+    x0: Array
+    edges: Array
+
+    @property
+    def runs(self) -> int:
+        """Number of runs."""
+        return self.x0.shape[0]
+
+
+def batch_of(
+    loop: Loop,
+    plants: Sequence[RobotParams | PlantModel],
+    q0: Array,
+    q_dot0: Array,
+    disturbance_pieces: Array | None = None,
+) -> Batch:
+    """The runs of ``loop`` with ``plants[r]``, ``q0[r]``, ``q_dot0[r]`` and, where given, the
+    piece constants of the disturbance ``disturbance_pieces[r]`` (n_seg x n_ch).
+
+    The observer and the controller keep the loop's nominal model: only the simulated robot and
+    the initial state change from run to run.
+    """
+    if loop.sampling is not None:
+        raise ParameterError("batch_metrics runs continuous loops; a sampled loop runs one by one")
+    base = pack(loop)
+    R = len(plants)
+    nc = len(loop.channels)
+    q0 = np.asarray(q0, dtype=float).reshape(R, nc)
+    q_dot0 = np.asarray(q_dot0, dtype=float).reshape(R, nc)
+    ix = np.repeat(base.ix[None, :], R, axis=0)
+    P = np.repeat(base.P[None, :], R, axis=0)
+    op, oa = int(base.ix[L.H_O_PLANT]), int(base.ix[L.H_O_ACT])
+    od = int(base.ix[L.H_O_DIST])
+    for r, plant in enumerate(plants):
+        run = loop.replace(plant=plant)
+        block = plant_block(run)
+        P[r, op : op + block.size] = block
+        if loop.is_robot:
+            act, mode = actuation_block(run)
+            P[r, oa : oa + act.size] = act
+            ix[r, L.H_ACT] = mode
+    if disturbance_pieces is not None:
+        pieces = np.asarray(disturbance_pieces, dtype=float).reshape(R, -1)
+        start = od + nc * 5
+        P[:, start : start + pieces.shape[1]] = pieces
+    obs = loop.observer
+    y0 = q0 if obs.measured_label == "q" else q_dot0
+    z0 = np.stack([obs.initial_state(y0[r]) for r in range(R)]) if R else np.zeros((0, 0))
+    x0 = np.concatenate([q0, q_dot0, z0.reshape(R, -1)], axis=1) if R else np.zeros((0, 0))
+    return Batch(loop=loop, ix=ix, P=P, x0=np.ascontiguousarray(x0), edges=base.edges)
+
+
+@dataclass(frozen=True, eq=False)
+class BatchMetrics:
+    """Metrics of a batch: ``values[r, m]`` (NaN where run r failed), ``status[r]`` (a code of
+    :data:`omr_freq.layout.STATUS`), ``t_fail[r]`` and the evaluations ``nfev[r]``."""
+
+    names: tuple[str, ...]
+    values: Array
+    status: NDArray[np.int64]
+    t_fail: Array
+    nfev: NDArray[np.int64]
+
+
+def batch_metrics(batch: Batch, options: SolveOptions) -> BatchMetrics:
+    """Integrate every run of ``batch`` for its grid-free metrics (numba backend)."""
+    if options.method not in METHODS:
+        raise ParameterError(
+            f"campaigns integrate with {', '.join(map(repr, METHODS))}, got {options.method!r}"
+        )
+    loop = batch.loop
+    TI, TB = tableau(options.method).packed()
+    nc = len(loop.channels)
+    R = batch.runs
+    MET = np.zeros((R, 3 * nc + 1))
+    INFO = np.zeros((R, I_SIZE))
+    tol = np.array([options.rtol, options.atol_for(False), options.state_bound,
+                    float(options.max_evaluations)])  # fmt: skip
+    if R:
+        kernels().continuous_batch(
+            batch.x0.copy(), batch.edges, batch.ix, batch.P, TI, TB, tol, MET, INFO
+        )
+    status = INFO[:, I_STATUS].astype(np.int64)
+    ok = status == L.S_OK
+    names = metric_names(loop.channels)
+    values = np.full((R, len(names)), math.nan)
+    if ok.any():
+        values[ok] = metrics_table(MET[ok], loop.channels, loop.duration)
+    t_fail = np.where(ok, math.nan, INFO[:, I_T])
+    return BatchMetrics(names, values, status, t_fail, INFO[:, I_NFEV].astype(np.int64))
