@@ -64,6 +64,13 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
         help="controller (default: the scenario's)",
     )
     sm.add_argument("--seed", type=int, default=None, help="seed of the random disturbance")
+    sm.add_argument(
+        "--backend",
+        choices=("numba", "scipy", "control"),
+        default="numba",
+        help="numba (compiled, default), scipy (solve_ivp on the same right-hand side) or control "
+        "(python-control blocks; continuous robot loops only)",
+    )
     sm.add_argument("--json", action="store_true", help="print the metrics as JSON")
     sm.add_argument(
         "--plot", type=Path, default=None, help="write a figure of the run (.png, .svg or .pdf)"
@@ -295,7 +302,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         if not robot:
             m |= res.estimation_indices(sc.channel)
     else:
-        res = run_scenario(args.scenario, args.observer, args.controller, args.seed)
+        res = run_scenario(
+            args.scenario, args.observer, args.controller, args.seed, backend=args.backend
+        )
         m = metrics.tracking_indices(res)
         if not robot:
             m |= metrics.estimation_indices(res, sc.channel)

@@ -17,9 +17,10 @@ from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import expit
 
 from .errors import ParameterError, check_choice, check_positive
+from .layout import CTRL_LPD, CTRL_NPD
+from .models.block_kernels import control_law, pd_gains
 
 __all__ = [
     "CONTROLLERS",
@@ -29,6 +30,7 @@ __all__ = [
     "NPD",
     "Controller",
     "control_force",
+    "gains_of",
     "make_controller",
 ]
 
@@ -90,8 +92,12 @@ class LPD:
         self, e: ArrayLike, e_dot: ArrayLike
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Constant gains, shaped like ``e``."""
-        shape = np.shape(e)
-        return np.full(shape, self.Kp), np.full(shape, self.Kd)
+        return gains_of(self, e, e_dot)
+
+    @property
+    def block(self) -> tuple[NDArray[np.float64], int, int]:
+        """(parameters, kind, shared) as the compiled loop reads them (kp = p0n, kd = d0n)."""
+        return np.array([self.Kp, 0.0, self.Kd, 0.0, 0.0, 0.0, 0.0, 0.0]), CTRL_LPD, 0
 
     @property
     def label(self) -> str:
@@ -124,8 +130,9 @@ class NPD:
 
     Notes
     -----
-    1 / (1 + beta exp(-a w)) = expit(a w - ln beta): evaluated with ``scipy.special.expit``, so any
-    e e' (even +-1e6 with alpha = 100) gives a finite gain without overflow.
+    1 / (1 + beta exp(-a w)) = expit(a w - ln beta), evaluated in its overflow-free form by the
+    loop's kernel (:func:`omr_freq.models.block_kernels.expit`), so any e e' (even +-1e6 with
+    alpha = 100) gives a finite gain.
     """
 
     wc: float = 2.5
@@ -182,15 +189,34 @@ class NPD:
         self, e: ArrayLike, e_dot: ArrayLike
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Eq. (10) per channel; arrays shaped like ``e``."""
-        w = np.asarray(e, dtype=float) * np.asarray(e_dot, dtype=float)
-        kp = self.p0n + self.p1n * expit(self.alpha_p * w - math.log(self.beta_p))
-        kd = self.d0n + self.d1n * expit(self.alpha_d * w - math.log(self.beta_d))
-        return kp, kd
+        return gains_of(self, e, e_dot)
+
+    @property
+    def block(self) -> tuple[NDArray[np.float64], int, int]:
+        """(parameters, kind, shared) as the compiled loop reads them: [p0n, p1n, d0n, d1n,
+        alpha_p, alpha_d, ln beta_p, ln beta_d]; ``shared``: one logistic serves kp and kd."""
+        v = np.array([self.p0n, self.p1n, self.d0n, self.d1n, self.alpha_p, self.alpha_d,
+                      math.log(self.beta_p), math.log(self.beta_d)])  # fmt: skip
+        return v, CTRL_NPD, int(v[4] == v[5] and v[6] == v[7])
 
     @property
     def label(self) -> str:
         """Short text for legends."""
         return f"NPD (wc={self.wc:g}, alpha={self.alpha_p:g}, beta={self.beta_p:g})"
+
+
+def gains_of(
+    controller: LPD | NPD, e: ArrayLike, e_dot: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(kp, kd) of ``controller`` at every (e, e'), by the compiled loop's own kernel
+    (:func:`omr_freq.models.block_kernels.pd_gains`), evaluated point by point."""
+    e = np.asarray(e, dtype=float)
+    e_dot = np.broadcast_to(np.asarray(e_dot, dtype=float), e.shape)
+    P, kind, shared = controller.block
+    kp, kd = np.empty(e.shape), np.empty(e.shape)
+    for i in np.ndindex(e.shape):
+        kp[i], kd[i] = pd_gains(kind, shared, P, 0, float(e[i]), float(e_dot[i]))
+    return kp, kd
 
 
 def control_force(
@@ -201,7 +227,8 @@ def control_force(
     qd_ddot: ArrayLike,
     F_hat: ArrayLike,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Control law (8)-(9): tau = M (qd'' - Kp e - Kd e') + F^.
+    """Control law (8)-(9): tau = M (qd'' - Kp e - Kd e') + F^ (the kernel
+    :func:`omr_freq.models.block_kernels.control_law`, point by point).
 
     Parameters
     ----------
@@ -226,7 +253,14 @@ def control_force(
     if e.ndim == 2:
         M = M[:, None]
     kp, kd = controller.gains(e, e_dot)
-    return M * (np.asarray(qd_ddot) - kp * e - kd * np.asarray(e_dot)) + F_hat, kp, kd
+    args = np.broadcast_arrays(
+        M, np.asarray(qd_ddot, dtype=float), kp, kd, e, np.asarray(e_dot, dtype=float),
+        np.asarray(F_hat, dtype=float),
+    )  # fmt: skip
+    tau = np.empty(e.shape)
+    for i in np.ndindex(e.shape):
+        tau[i] = control_law(*(float(a[i]) for a in args))
+    return tau, kp, kd
 
 
 def make_controller(spec: str | Controller, lpd_default: LPD = LPD_SIMULATION) -> Controller:

@@ -55,18 +55,22 @@ __all__ = [
     "DESIGNS",
     "FORMS",
     "METHODS",
+    "PD_SOURCES",
     "Design",
     "DiscreteDisturbanceResponse",
     "DiscreteObserver",
     "Form",
     "Method",
+    "PdSource",
     "TsSweep",
     "channel_plant",
     "check_Ts",
+    "check_pd_on",
     "discrete_design",
     "discrete_disturbance_response",
     "discrete_observer",
     "discretize",
+    "estimate_maps",
     "freqresp_z",
     "sweep_Ts",
 ]
@@ -1095,3 +1099,57 @@ def sweep_Ts(
         continuous_phase_deg={o: phase_deg(g, w_eval) for o, g in cont_g.items()},
         continuous_bandwidth={o: bandwidth_3db(g) for o, g in cont_g.items()},
     )
+
+
+# --- what the PD is fed --------------------------------------------------------------------------
+
+PdSource = Literal["measured", "estimated"]
+#: What the PD acts on: the measured posture and velocity, or the observer's estimates (TESO).
+PD_SOURCES: tuple[PdSource, ...] = ("measured", "estimated")
+
+
+def check_pd_on(pd_on: object, observer: str, design: str) -> PdSource:
+    """Validate ``pd_on`` for ``observer`` and ``design``; return it.
+
+    ``"estimated"`` feeds the PD with the observer's q^ and q'^, so it needs an observer that
+    estimates both (TESO; RESO and SESO estimate q' and F only) and an estimate available before
+    tau[k] is computed (every design but Tustin, whose x^[k] depends on tau[k]).
+    """
+    value = check_choice("pd_on", pd_on, PD_SOURCES)
+    if value == "estimated" and observer != "teso":
+        raise ParameterError(
+            f"`pd_on` = 'estimated' feeds the PD with the observer's q^ and q'^; only TESO "
+            f"estimates both ({observer.upper()} estimates q' and F, not q): use `pd_on` = "
+            "'measured' or `observer` = 'teso'"
+        )
+    if value == "estimated" and design == "tustin":
+        raise ParameterError(
+            "`pd_on` = 'estimated' needs x^[k] before tau[k]; Tustin's estimate depends on "
+            "tau[k] (an algebraic loop through the PD): use `design` 'current', 'predictive', "
+            "'zoh' or 'euler'"
+        )
+    return value  # type: ignore[return-value]
+
+
+def estimate_maps(parts: tuple[DiscreteObserver, ...], design: Design) -> tuple[F64, F64]:
+    """TESO's estimates at sample k as (E, E_y): x^_i[k] of every channel = E[i] z[k] + E_y[i] y[k].
+
+    ``i`` runs over (q^, q'^, -F^/M); ``z`` is the bank's stacked state (channels in order).
+    ZOH and Euler keep the continuous realization's coordinates, the estimates themselves; the
+    predictive form's state is the prediction xbar[k], which is its estimate at k; the current form
+    corrects it with y[k]: x^[k] = xbar[k] + ell (y[k] - xbar_1[k]) (gains of the design).
+    """
+    if design == "tustin" or any(p.observer != "teso" for p in parts):
+        raise ParameterError("`estimate_maps` takes TESO observers of a design other than Tustin")
+    nz = sum(p.sys.nstates for p in parts)
+    E = np.zeros((3, len(parts), nz))
+    E_y = np.zeros((3, len(parts)))
+    off = 0
+    for j, p in enumerate(parts):
+        E[:, j, off : off + 3] = np.eye(3)
+        if design == "current":
+            ell = np.array([p.gains[f"ell_{i}"] for i in (1, 2, 3)])
+            E[:, j, off] -= ell
+            E_y[:, j] = ell
+        off += p.sys.nstates
+    return E, E_y

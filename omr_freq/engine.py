@@ -1209,6 +1209,98 @@ def _controller_array(ctrl: Controller) -> tuple[Array, int]:
     )
 
 
+# --- checks kept from the former solve_ivp simulator (this module goes with it) ---------
+
+
+def _vector(name: str, value: ArrayLike, n: int, unit: str) -> Array:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"`{name}` must be {n} numbers in {unit}, got {value!r}") from None
+    if arr.shape != (n,):
+        raise ParameterError(
+            f"`{name}` must have shape ({n},) (one value per channel, in {unit}), got shape "
+            f"{arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"`{name}` must be finite, got {arr.tolist()}")
+    return arr
+
+
+def _observer(observer, channels, params):
+    from .observers import Observer
+    from .params import OBSERVERS
+
+    if isinstance(observer, str):
+        check_choice("observer", observer, OBSERVERS)
+        return Observer(observer, params=params, channels=channels)
+    if not isinstance(observer, Observer):
+        raise ParameterError(
+            f"`observer` must be an Observer or one of {', '.join(map(repr, OBSERVERS))}, got "
+            f"{observer!r}"
+        )
+    if observer.channels != channels:
+        raise ParameterError(
+            f"`observer` observes channels {observer.channels}, the plant has {channels}; build it "
+            f"with `Observer(..., channels={channels!r})`"
+        )
+    return observer
+
+
+def _common_checks(
+    duration: object,
+    rtol: object,
+    atol: object,
+    method: object,
+    dt_output: object,
+    state_bound: object,
+    max_evaluations: object,
+    u_limit: object,
+    reference: object,
+    controller: Controller | str,
+) -> tuple[float, Controller]:
+    from .controllers import make_controller
+    from .models.signals import Reference
+
+    T = check_positive("duration", duration, "s")
+    check_positive("rtol", rtol)
+    check_positive("atol", atol)
+    check_choice("method", method, ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA"))
+    dt = check_positive("dt_output", dt_output, "s")
+    if dt > T:
+        raise ParameterError(
+            f"`dt_output` = {dt:g} s must not exceed `duration` = {T:g} s; choose a finer grid"
+        )
+    check_positive("state_bound", state_bound)
+    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int | np.integer):
+        raise ParameterError(
+            f"`max_evaluations` must be a positive integer, got {max_evaluations!r}"
+        )
+    if max_evaluations <= 0:
+        raise ParameterError(f"`max_evaluations` must be a positive integer, got {max_evaluations}")
+    if u_limit is not None:
+        check_positive("u_limit", u_limit, "V")
+    if not isinstance(reference, Reference):
+        raise ParameterError(
+            "`reference` must be a Reference: callable (t, piece_time) -> (qd, qd_dot, qd_ddot) "
+            f"with a `breakpoints` tuple, got {reference!r}; wrap plain functions with "
+            "FunctionReference"
+        )
+    return T, make_controller(controller)
+
+
+def _check_reference_shape(reference: Reference, n: int) -> None:
+    try:
+        vals = reference(0.0, None)
+    except Exception as exc:
+        raise ParameterError(f"`reference` failed at t = 0: {exc}") from exc
+    for name, v in zip(("qd", "qd_dot", "qd_ddot"), vals, strict=True):
+        if np.shape(v) != (n,):
+            raise ParameterError(
+                f"`reference` must give {name} with shape ({n},) for a scalar t, got {np.shape(v)}"
+            )
+
+
 # --- the prepared loop --------------------------------------------------------------------------
 
 
@@ -1608,12 +1700,7 @@ def prepare(
 
     Parameters are those of :func:`simulate`; ``robot`` may also be a :class:`PlantModel`.
     """
-    from .simulate import (
-        AdditiveDisturbance,
-        _check_reference_shape,
-        _common_checks,
-        _vector,
-    )
+    from .simulate import AdditiveDisturbance
 
     check_choice("actuation", actuation, ACTUATIONS)
     obs, plant = _observer_and_plant(observer, robot, CHANNELS)
@@ -1657,7 +1744,6 @@ def _observer_and_plant(
     """As simulate.py: a named observer is built on ``robot`` (a RobotParams), and the plant
     defaults to the observer's own model."""
     from .observers import Observer
-    from .simulate import _observer
 
     if robot is not None and not isinstance(robot, RobotParams | PlantModel):
         raise ParameterError(f"`robot` must be a RobotParams or a PlantModel, got {robot!r}")
@@ -1683,7 +1769,7 @@ def prepare_channel(
     robot: RobotParams | PlantModel | None = None,
 ) -> Loop:
     """The one-channel loop of :func:`omr_freq.simulate.simulate_channel` as a :class:`Loop`."""
-    from .simulate import Signal, _check_reference_shape, _common_checks, _vector
+    from .simulate import Signal
 
     check_choice("channel", channel, CHANNELS)
     check_choice("total", total, ("given", "coupled"))

@@ -484,6 +484,50 @@ def sensitivity_sweeps(sweeps: dict[str, object]) -> Figure:
     return fig
 
 
+def simulation_overview(result: object, channel: str | None = None) -> Figure:
+    """Tracking error, disturbance and estimate, gains and input of one run (four stacked axes).
+
+    Parameters
+    ----------
+    result
+        A :class:`~omr_freq.sim.result.SimulationResult`.
+    channel
+        One channel only (default: all of them).
+    """
+    r = result
+    cols = range(len(r.channels)) if channel is None else [r.index(channel)]
+    fig = Figure(figsize=(7.0, 8.0), layout="constrained")
+    axes = fig.subplots(4, 1, sharex=True)
+    for j in cols:
+        c = r.channels[j]
+        axes[0].plot(r.t, r.e[:, j], label=f"e_{c}")
+        axes[1].plot(r.t, r.F[:, j], label=f"F_{c}")
+        axes[1].plot(r.t, r.F_hat[:, j], "--", label=f"F^_{c}")
+        axes[2].plot(r.t, r.Kp[:, j], label=f"kp_{c}")
+        axes[2].plot(r.t, r.Kd[:, j], ":", label=f"kd_{c}")
+    if r.u is not None:
+        for i in range(3):
+            axes[3].plot(r.t, r.u[:, i], label=f"u_{i + 1}")
+        axes[3].set_ylabel("u [V]")
+    else:
+        for j in cols:
+            axes[3].plot(r.t, r.tau[:, j], label=f"tau_{r.channels[j]}")
+        axes[3].set_ylabel("tau")
+    axes[0].set_ylabel("e")
+    axes[1].set_ylabel("F, F^")
+    axes[2].set_ylabel("gains")
+    axes[3].set_xlabel("t [s]")
+    for ax in axes:
+        ax.legend(fontsize="small", ncols=3)
+        ax.grid(True, alpha=0.3)
+    obs, ctrl = r.observer, r.controller
+    fig.suptitle(
+        f"{r.label or 'simulation'}: {obs.name.upper() if obs else '?'} + "
+        f"{ctrl.name.upper() if ctrl else '?'}"
+    )
+    return fig
+
+
 FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
 
 

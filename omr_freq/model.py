@@ -10,7 +10,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ParameterError
-from .params import RobotParams
+from .layout import PLANT_OMR
+from .models.omr_kernels import OMR_SIZE, plant_accel, plant_force_from_u, plant_total_force
+from .params import PlantModel, RobotParams
 
 __all__ = [
     "acceleration",
@@ -19,6 +21,7 @@ __all__ = [
     "input_matrix",
     "input_matrix_inv",
     "mass_matrix",
+    "plant_block",
     "voltages_from_forces",
     "wheel_directions",
 ]
@@ -97,14 +100,39 @@ def voltages_from_forces(params: RobotParams, theta: float, tau: ArrayLike) -> N
     return input_matrix_inv(params, theta) @ _vector3("tau", tau)
 
 
+def plant_block(
+    params: RobotParams | PlantModel,
+    coulomb_n: ArrayLike = (0.0, 0.0, 0.0),
+    viscous_n_s_m: ArrayLike = (0.0, 0.0, 0.0),
+    v_eps_m_s: float = 1e-3,
+) -> NDArray[np.float64]:
+    """The robot as the compiled loop reads it (:mod:`omr_freq.models.omr_kernels`): M, C0 and C1
+    of C(theta') = C0 + theta' C1, B(theta) as cos/sin/constant parts (B is affine in (cos theta,
+    sin theta, 1)), p2, and the wheel friction per wheel (Coulomb N, viscous N s/m, v_eps m/s)."""
+    c0 = coriolis_matrix(params, 0.0)
+    b0, bpi, bhalf = (input_matrix(params, a) for a in (0.0, np.pi, np.pi / 2))
+    m0 = 0.5 * (b0 + bpi)
+    b = np.stack([0.5 * (b0 - bpi), bhalf - m0, m0])
+    block = np.concatenate([
+        params.M_diag, c0.ravel(), (coriolis_matrix(params, 1.0) - c0).ravel(), b.ravel(),
+        [params.p2], np.broadcast_to(coulomb_n, (3,)), np.broadcast_to(viscous_n_s_m, (3,)),
+        [v_eps_m_s],
+    ])  # fmt: skip
+    assert block.size == OMR_SIZE
+    return block
+
+
 def acceleration(
-    params: RobotParams,
+    params: RobotParams | PlantModel,
     q: ArrayLike,
     q_dot: ArrayLike,
     u: ArrayLike,
     d: ArrayLike = (0.0, 0.0, 0.0),
 ) -> NDArray[np.float64]:
     """Robot acceleration q'' = M^-1 (B(theta) u - C(theta') q' - d) from Eq. (1).
+
+    Evaluated by the compiled loop's own plant kernels (their plain-Python form), so this face and
+    every simulation backend share one definition.
 
     Parameters
     ----------
@@ -117,11 +145,9 @@ def acceleration(
     d
         Unknown disturbance in [N, N, N m] (friction, external forces).
     """
-    q = _vector3("q", q)
-    q_dot = _vector3("q_dot", q_dot)
-    rhs = (
-        forces_from_voltages(params, q[2], u)
-        - coriolis_matrix(params, q_dot[2]) @ q_dot
-        - _vector3("d", d)
-    )
-    return rhs / params.M_diag
+    x = np.concatenate([_vector3("q", q), _vector3("q_dot", q_dot)])
+    P = plant_block(params)
+    tau, F = np.zeros(3), np.zeros(3)
+    plant_force_from_u(P, 0, x[2], _vector3("u", u), 0, tau, 0)
+    plant_total_force(PLANT_OMR, 0, 0, P, 0, 3, x, _vector3("d", d), 0, F, 0)
+    return np.array([plant_accel(PLANT_OMR, P, 0, j, tau[j], F[j]) for j in range(3)])

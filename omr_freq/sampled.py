@@ -1,81 +1,64 @@
 """The sampled-data closed loop: the continuous robot, a discrete observer and controller at Ts.
 
-python-control cannot interconnect a continuous plant with a discrete observer (STYLE.md), so the
-loop is written here. At each sample instant t_k = k Ts, in this order:
+python-control cannot interconnect a continuous plant with a discrete observer (STYLE.md); the loop
+is :class:`omr_freq.sim.Loop` with a :class:`omr_freq.sim.Sampling`, run by
+:func:`omr_freq.sim.solve` (the compiled sample update of :mod:`omr_freq.sim.loop_kernels`,
+the plant integrated between samples by the one stepper). At each sample instant t_k = k Ts:
 
 1. the posture (and the velocity, or its filtered estimate) is measured, with the pre-sampled noise
    of :class:`~omr_freq.actuation.Sensors`;
 2. the discrete observer (:func:`omr_freq.discrete.discrete_observer`, any design, one per channel)
    gives F^[k] from its state and the measurement y[k] (q for TESO, q' for RESO and SESO);
-3. the control law (8)-(11) of :mod:`omr_freq.controllers` gives
-   tau[k] = M (qd'' - Kp e - Kd e') + F^[k] with e = q_m - qd from the measured signals and the
-   reference at t_k, and the wheel voltages u[k] = B(theta_m)^-1 tau[k] with the nominal B and the
-   measured heading; they are clipped to +-u_limit;
+3. the control law (8)-(11) gives tau[k] = M (qd'' - Kp e - Kd e') + F^[k] with e = q_m - qd from
+   the measured signals (or TESO's estimates, ``pd_on="estimated"``) and the reference at t_k, and
+   the wheel voltages u[k] = B(theta_m)^-1 tau[k] with the nominal B and the measured heading; they
+   are clipped to +-u_limit;
 4. the observer is updated with y[k] and the force it is told (the clipped command, or the delayed
    one: :class:`~omr_freq.actuation.Actuators`);
 5. the plant integrates from t_k to t_(k+1) with the voltages held (zero-order hold on u, not on
    tau: B(theta) turns with the robot inside the interval), the voltages being those computed d
    samples earlier (zero before the first command arrives).
 
-The robot between samples is Eq. (1) of the true robot (nominal parameters with
-:class:`~omr_freq.actuation.ModelMismatch`), with the wheel friction of
-:class:`~omr_freq.actuation.WheelFriction` and an optional additive disturbance; or the single
-channel of Sec. 4.2, M_j q'' + F = tau with F the given signal (or C_jj q' + signal). It is
-integrated by a compiled DOP853 (Dormand-Prince 8(5,3) with scipy's coefficients, error norm and
-step control) restarted at every sample instant and at every breakpoint of the disturbance, so
-nothing is smeared across a jump. The reference enters only at the samples (a controller cannot
-see it between them), so the square's corners need no special treatment: at Ts dividing 10 s they
-fall on samples, otherwise the next sample sees them.
-
-Tustin observers have a direct tau feedthrough: with ``algebraic="solve"`` the scalar loop
-tau = base + C x + D_y y + D_tau tau is solved per channel (exact without saturation; the observer
-is then updated with the clipped force); with ``"delay"`` the feedthrough uses the previous
-sample's force.
-
-A state beyond ``state_bound`` or non-finite, or an integrator that cannot reach the next sample,
-raises :class:`~omr_freq.errors.SimulationError` with the time and the cause.
+This module keeps the sampled loop's entry points (:func:`simulate_sampled`,
+:func:`simulate_sampled_channel`, :func:`run_sampled`) and its linear analysis: before a run,
+the loop linearized at the nominal robot (:func:`sampled_loop_stability`) is checked, and an
+unstable one is refused (:class:`~omr_freq.errors.UnstableLoopError`) unless ``allow_unstable``.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import control as ct
-import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate._ivp import dop853_coefficients as _dop
-from scipy.linalg import block_diag
 
-from . import metrics
 from .actuation import Actuators, ModelMismatch, Sensors, WheelFriction
 from .controllers import LPD, Controller, make_controller
 from .discrete import (
     DESIGNS,
+    PD_SOURCES,
     Design,
     DiscreteObserver,
+    PdSource,
     channel_plant,
+    check_pd_on,
     check_Ts,
     discrete_observer,
+    estimate_maps,
 )
-from .errors import (
-    ParameterError,
-    SimulationError,
-    UnstableLoopError,
-    check_choice,
-    check_positive,
-)
-from .lti import observer_ss
-from .model import coriolis_matrix, input_matrix, input_matrix_inv
+from .errors import ParameterError, UnstableLoopError, check_choice, check_positive
+from .model import coriolis_matrix
+from .models.signals import AdditiveDisturbance, Reference, Signal
 from .observers import Observer
 from .params import CHANNELS, OBSERVERS, Channel, RobotParams
-from .scenarios import SCENARIO_NAMES, Ramp, Scenario, Sine, scenario
-from .simulate import AdditiveDisturbance, Reference, Signal
-from .symbolic import derive
+from .sim.result import SimulationResult
+from .sim.solve import solve
+from .sim.spec import Loop, Sampling, SolveOptions
+from .simulate import as_observer
 
 __all__ = [
     "PD_SOURCES",
@@ -96,379 +79,18 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-# --- DOP853, compiled ----------------------------------------------------------------------------
-
-_NS = int(_dop.N_STAGES)
-_RK_A = np.ascontiguousarray(_dop.A[:_NS, :_NS], dtype=np.float64)
-_RK_B = np.ascontiguousarray(_dop.B, dtype=np.float64)
-_RK_C = np.ascontiguousarray(_dop.C[:_NS], dtype=np.float64)
-_RK_E3 = np.ascontiguousarray(_dop.E3, dtype=np.float64)
-_RK_E5 = np.ascontiguousarray(_dop.E5, dtype=np.float64)
-_SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 10.0  # as scipy's rk.py
-_ERR_EXP = -1.0 / 8.0  # -1 / (error estimator order 7 + 1)
-_OK, _DIVERGED, _BUDGET, _UNDERFLOW = 0, 1, 2, 3
-
-# Layout of the packed plant vector P.
-_P_MODE = 0  # 1: robot (6 states), 0: channel (2 states)
-# robot
-_P_FRIC, _P_VEPS, _P_M, _P_C0, _P_C1, _P_BC, _P_BS, _P_B0, _P_P2, _P_FC, _P_BV = (
-    1, 2, 3, 6, 15, 24, 33, 42, 51, 52, 55,
-)  # fmt: skip
-_P_ROBOT_SIZE = 58
-# channel
-_P_COUPLED, _P_MJ, _P_CJJ = 1, 2, 3
-_P_CHANNEL_SIZE = 4
-# Disturbance row per channel: offset + slope t + amp sin(omega t + phase) + const.
-_DW = 6
+#: A sampled run is a :class:`~omr_freq.sim.result.SimulationResult` (the name is kept).
+SampledResult = SimulationResult
 
 
-@nb.njit(cache=True, error_model="numpy")
-def _forces(t, x, P, dist, u, tau, F):
-    """Applied generalized force tau = B(theta) u and total disturbance F = C q' + d into arrays.
-
-    Robot: F = C(theta') q' + d_friction + d_external; channel: F = signal (+ C_jj q').
-    """
-    if P[_P_MODE] == 1.0:
-        th = x[2]
-        c = math.cos(th)
-        s = math.sin(th)
-        B = np.empty((3, 3))
-        for i in range(3):
-            for j in range(3):
-                m = 3 * i + j
-                B[i, j] = c * P[_P_BC + m] + s * P[_P_BS + m] + P[_P_B0 + m]
-        for i in range(3):
-            acc_t = 0.0
-            acc_c = 0.0
-            for j in range(3):
-                acc_t += B[i, j] * u[j]
-                acc_c += (P[_P_C0 + 3 * i + j] + x[5] * P[_P_C1 + 3 * i + j]) * x[3 + j]
-            o = i * _DW
-            ext = dist[o] + dist[o + 1] * t + dist[o + 5]
-            if dist[o + 2] != 0.0:
-                ext += dist[o + 2] * math.sin(dist[o + 3] * t + dist[o + 4])
-            tau[i] = acc_t
-            F[i] = acc_c + ext
-        if P[_P_FRIC] != 0.0:
-            p2 = P[_P_P2]
-            veps = P[_P_VEPS]
-            for w in range(3):
-                vw = (B[0, w] * x[3] + B[1, w] * x[4] + B[2, w] * x[5]) / p2
-                g = P[_P_FC + w] * math.tanh(vw / veps) + P[_P_BV + w] * vw
-                for i in range(3):
-                    F[i] += B[i, w] / p2 * g  # d = -J^T f = J^T (Fc tanh + b v)
-    else:
-        ext = dist[0] + dist[1] * t + dist[5]
-        if dist[2] != 0.0:
-            ext += dist[2] * math.sin(dist[3] * t + dist[4])
-        tau[0] = u[0]
-        F[0] = ext + P[_P_COUPLED] * P[_P_CJJ] * x[1]
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _rhs(t, x, P, dist, u, out):
-    nc = x.size // 2
-    tau = np.empty(nc)
-    F = np.empty(nc)
-    _forces(t, x, P, dist, u, tau, F)
-    for i in range(nc):
-        out[i] = x[nc + i]
-        M = P[_P_M + i] if P[_P_MODE] == 1.0 else P[_P_MJ]
-        out[nc + i] = (tau[i] - F[i]) / M
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _integrate(x0, t0, t1, h0, P, dist, u, rtol, atol, bound, max_steps):
-    """DOP853 from t0 to t1 (u held); returns (x, h_next, status, steps, t_reached)."""
-    n = x0.size
-    K = np.empty((_NS + 1, n))
-    y = x0.copy()
-    f = np.empty(n)
-    ytmp = np.empty(n)
-    ynew = np.empty(n)
-    fnew = np.empty(n)
-    _rhs(t0, y, P, dist, u, f)
-    t = t0
-    span = t1 - t0
-    h = span if h0 <= 0.0 or h0 > span else h0
-    h_next = h
-    rejected = False
-    steps = 0
-    while t < t1:
-        if steps >= max_steps:
-            return y, h, _BUDGET, steps, t
-        if h < 10.0 * np.finfo(np.float64).eps * max(abs(t), 1.0):
-            return y, h, _UNDERFLOW, steps, t
-        last = t + h >= t1
-        hu = t1 - t if last else h
-        for i in range(n):
-            K[0, i] = f[i]
-        for s in range(1, _NS):
-            for i in range(n):
-                acc = 0.0
-                for m in range(s):
-                    acc += _RK_A[s, m] * K[m, i]
-                ytmp[i] = y[i] + hu * acc
-            _rhs(t + _RK_C[s] * hu, ytmp, P, dist, u, K[s])
-        for i in range(n):
-            acc = 0.0
-            for m in range(_NS):
-                acc += _RK_B[m] * K[m, i]
-            ynew[i] = y[i] + hu * acc
-        _rhs(t + hu, ynew, P, dist, u, fnew)
-        for i in range(n):
-            K[_NS, i] = fnew[i]
-        e5 = 0.0
-        e3 = 0.0
-        for i in range(n):
-            sc = atol + rtol * max(abs(y[i]), abs(ynew[i]))
-            a5 = 0.0
-            a3 = 0.0
-            for m in range(_NS + 1):
-                a5 += K[m, i] * _RK_E5[m]
-                a3 += K[m, i] * _RK_E3[m]
-            e5 += (a5 / sc) ** 2
-            e3 += (a3 / sc) ** 2
-        if e5 == 0.0 and e3 == 0.0:
-            en = 0.0
-        else:
-            en = hu * e5 / math.sqrt((e5 + 0.01 * e3) * n)
-        if en < 1.0:  # False for NaN: rejected, the step shrinks
-            factor = _MAX_FACTOR if en == 0.0 else min(_MAX_FACTOR, _SAFETY * en**_ERR_EXP)
-            if rejected:
-                factor = min(1.0, factor)
-            t = t1 if last else t + hu
-            big = 0.0
-            for i in range(n):
-                y[i] = ynew[i]
-                f[i] = fnew[i]
-                a = abs(y[i])
-                if not a < bound:  # also NaN
-                    big = math.inf
-            steps += 1
-            if big != 0.0:
-                return y, h, _DIVERGED, steps, t
-            # A last step cut short by t1 says nothing against the step size already proposed.
-            h_next = h if (last and hu < h) else hu * factor
-            h = hu * factor
-            rejected = False
-        else:
-            h = hu * max(_MIN_FACTOR, _SAFETY * en**_ERR_EXP) if en == en else hu * _MIN_FACTOR
-            rejected = True
-    return y, h_next, _OK, steps, t
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _forces_py(t, x, P, dist, u):
-    nc = x.size // 2
-    tau = np.empty(nc)
-    F = np.empty(nc)
-    _forces(t, x, P, dist, u, tau, F)
-    return tau, F
-
-
-# --- plant packing -------------------------------------------------------------------------------
-
-
-def _affine_in_angle(fn: Callable[[RobotParams, float], Array], p: RobotParams):
-    """(Mc, Ms, M0) with fn(theta) = cos(theta) Mc + sin(theta) Ms + M0 (B and B^-1 of model.py)."""
-    f0, fpi, fhalf = fn(p, 0.0), fn(p, math.pi), fn(p, math.pi / 2)
-    M0 = 0.5 * (f0 + fpi)
-    return 0.5 * (f0 - fpi), fhalf - M0, M0
-
-
-def _pack_robot(plant: RobotParams, friction: WheelFriction) -> Array:
-    P = np.zeros(_P_ROBOT_SIZE)
-    P[_P_MODE] = 1.0
-    P[_P_FRIC] = 1.0 if friction.active else 0.0
-    P[_P_VEPS] = friction.v_eps_m_s
-    P[_P_M : _P_M + 3] = plant.M_diag
-    c0 = coriolis_matrix(plant, 0.0)
-    P[_P_C0 : _P_C0 + 9] = c0.ravel()
-    P[_P_C1 : _P_C1 + 9] = (coriolis_matrix(plant, 1.0) - c0).ravel()
-    Bc, Bs, B0 = _affine_in_angle(input_matrix, plant)
-    P[_P_BC : _P_BC + 9], P[_P_BS : _P_BS + 9], P[_P_B0 : _P_B0 + 9] = (
-        Bc.ravel(),
-        Bs.ravel(),
-        B0.ravel(),
-    )
-    P[_P_P2] = plant.p2
-    P[_P_FC : _P_FC + 3] = friction.coulomb_n
-    P[_P_BV : _P_BV + 3] = friction.viscous_n_s_m
-    return P
-
-
-def _pack_channel(plant: RobotParams, channel: Channel, coupled: bool) -> Array:
-    j = CHANNELS.index(channel)
-    P = np.zeros(_P_CHANNEL_SIZE)
-    P[_P_COUPLED] = 1.0 if coupled else 0.0
-    P[_P_MJ] = plant.M_diag[j]
-    P[_P_CJJ] = coriolis_matrix(plant, 0.0)[j, j]
-    return P
-
-
-def plant_forces(
-    plant: RobotParams,
-    q: ArrayLike,
-    q_dot: ArrayLike,
-    u: ArrayLike,
-    friction: WheelFriction | None = None,
-) -> tuple[Array, Array]:
-    """(tau, F) of the compiled robot model at one state: tau = B(theta) u, F = C(theta') q' + d.
-
-    The face of the compiled right-hand side that the tests hold against :mod:`omr_freq.model`
-    and :func:`omr_freq.actuation.friction_disturbance`.
-    """
-    P = _pack_robot(plant, friction or WheelFriction())
-    x = np.concatenate([np.asarray(q, dtype=float), np.asarray(q_dot, dtype=float)])
-    tau, F = _forces_py(0.0, x, P, np.zeros(3 * _DW), np.asarray(u, dtype=float))
-    return tau, F
-
-
-def _signal_rows(signals: tuple[Signal | None, ...], edges: Array) -> Array:
-    """Per piece between ``edges`` and channel: [offset, slope, amp, omega, phase, const].
-
-    Sine and Ramp are read off their fields; any other signal must be constant in each piece
-    (Step, HeldGaussian) and is read at the piece midpoints. Checked at two more points per piece.
-    """
-    nseg = edges.size - 1
-    tab = np.zeros((nseg, len(signals), _DW))
-    mid = 0.5 * (edges[:-1] + edges[1:])
-    width = np.diff(edges)
-    for j, sig in enumerate(signals):
-        if sig is None:
-            continue
-        if isinstance(sig, Sine):
-            tab[:, j, :5] = (sig.offset, 0.0, sig.amplitude, sig.omega, sig.phase)
-        elif isinstance(sig, Ramp):
-            tab[:, j, :2] = (sig.offset, sig.slope)
-        else:
-            tab[:, j, 5] = np.broadcast_to(np.asarray(sig(mid, None), dtype=float), mid.shape)
-        for frac in (0.25, 0.75):
-            t = edges[:-1] + frac * width
-            want = np.broadcast_to(np.asarray(sig(t, None), dtype=float), t.shape)
-            r = tab[:, j]
-            got = r[:, 0] + r[:, 1] * t + r[:, 2] * np.sin(r[:, 3] * t + r[:, 4]) + r[:, 5]
-            if not np.allclose(got, want, rtol=1e-12, atol=1e-12):
-                raise ParameterError(
-                    f"the sampled loop cannot represent disturbance {type(sig).__name__}: it must "
-                    "be Sine, Ramp or constant between its breakpoints (Step, HeldGaussian); use "
-                    "omr_freq.simulate for this disturbance"
-                )
-    return tab
-
-
-# --- the discrete observer bank ------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class _Bank:
-    """Block-diagonal discrete observers of the channels; F^ = C z + D_y y + D_tau tau."""
-
-    A: Array
-    B_y: Array
-    B_tau: Array
-    C: Array
-    D_y: Array
-    D_tau: Array
-    z0: Array
-    parts: tuple[DiscreteObserver, ...]
-
-
-def _bank(
-    obs: Observer, design: Design, Ts: float, y0: Array, allow_unstable: bool = False
-) -> _Bank:
-    parts = tuple(
-        discrete_observer(
-            obs.name, obs.wo, Ts, design, obs.params, c, allow_unstable=allow_unstable
-        )
-        for c in obs.channels
-    )
-    mats = [tuple(np.asarray(m, dtype=float) for m in (p.sys.A, p.sys.B, p.sys.C, p.sys.D))
-            for p in parts]  # fmt: skip
-    est = obs.initial_estimates()
-    z_cont = obs.initial_state(y0).reshape(len(obs.channels), obs.order)
-    m_idx = derive(obs.name).spec.measured_index
-    z0 = []
-    for j, (A, _, _, _) in enumerate(mats):
-        if design in ("zoh", "euler"):
-            z = z_cont[j]  # the continuous realization's coordinates
-        elif design == "tustin":
-            # Tustin's state w relates to z by z = (I - A_c Ts/2)^-1 (w + B_c u Ts/2); tau(0) = 0.
-            cs = observer_ss(obs.name, obs.wo, obs.params, obs.channels[j])
-            Ac, Bc = np.asarray(cs.A, dtype=float), np.asarray(cs.B, dtype=float)
-            z = (np.eye(Ac.shape[0]) - Ac * Ts / 2) @ z_cont[j] - Bc[:, 0] * y0[j] * Ts / 2
-        else:
-            # Direct designs: the prediction starts at the initial estimates; SESO's memory of
-            # the measured error starts at the initial one, so F^[0] = F_hat0 as in continuous time.
-            z = est[:, j].copy()
-            if A.shape[0] > est.shape[0]:
-                z = np.append(z, y0[j] - est[m_idx, j])
-        z0.append(np.asarray(z, dtype=float))
-    return _Bank(
-        A=block_diag(*(m[0] for m in mats)),
-        B_y=block_diag(*(m[1][:, :1] for m in mats)),
-        B_tau=block_diag(*(m[1][:, 1:] for m in mats)),
-        C=block_diag(*(m[2] for m in mats)),
-        D_y=np.array([m[3][0, 0] for m in mats]),
-        D_tau=np.array([m[3][0, 1] for m in mats]),
-        z0=np.concatenate(z0),
-        parts=parts,
-    )
-
-
-# --- what the PD is fed --------------------------------------------------------------------------
-
-PdSource = Literal["measured", "estimated"]
-#: What the PD acts on: the measured posture and velocity, or the observer's estimates (TESO).
-PD_SOURCES: tuple[PdSource, ...] = ("measured", "estimated")
-
-
-def check_pd_on(pd_on: object, observer: str, design: str) -> PdSource:
-    """Validate ``pd_on`` for ``observer`` and ``design``; return it.
-
-    ``"estimated"`` feeds the PD with the observer's q^ and q'^, so it needs an observer that
-    estimates both (TESO; RESO and SESO estimate q' and F only) and an estimate available before
-    tau[k] is computed (every design but Tustin, whose x^[k] depends on tau[k]).
-    """
-    value = check_choice("pd_on", pd_on, PD_SOURCES)
-    if value == "estimated" and observer != "teso":
-        raise ParameterError(
-            f"`pd_on` = 'estimated' feeds the PD with the observer's q^ and q'^; only TESO "
-            f"estimates both ({observer.upper()} estimates q' and F, not q): use `pd_on` = "
-            "'measured' or `observer` = 'teso'"
-        )
-    if value == "estimated" and design == "tustin":
-        raise ParameterError(
-            "`pd_on` = 'estimated' needs x^[k] before tau[k]; Tustin's estimate depends on "
-            "tau[k] (an algebraic loop through the PD): use `design` 'current', 'predictive', "
-            "'zoh' or 'euler'"
-        )
-    return value  # type: ignore[return-value]
-
-
-def estimate_maps(parts: tuple[DiscreteObserver, ...], design: Design) -> tuple[Array, Array]:
-    """TESO's estimates at sample k as (E, E_y): x^_i[k] of every channel = E[i] z[k] + E_y[i] y[k].
-
-    ``i`` runs over (q^, q'^, -F^/M); ``z`` is the bank's stacked state (channels in order).
-    ZOH and Euler keep the continuous realization's coordinates, the estimates themselves; the
-    predictive form's state is the prediction xbar[k], which is its estimate at k; the current form
-    corrects it with y[k]: x^[k] = xbar[k] + ell (y[k] - xbar_1[k]) (gains of the design).
-    """
-    if design == "tustin" or any(p.observer != "teso" for p in parts):
-        raise ParameterError("`estimate_maps` takes TESO observers of a design other than Tustin")
-    nz = sum(p.sys.nstates for p in parts)
-    E = np.zeros((3, len(parts), nz))
-    E_y = np.zeros((3, len(parts)))
-    off = 0
-    for j, p in enumerate(parts):
-        E[:, j, off : off + 3] = np.eye(3)
-        if design == "current":
-            ell = np.array([p.gains[f"ell_{i}"] for i in (1, 2, 3)])
-            E[:, j, off] -= ell
-            E_y[:, j] = ell
-        off += p.sys.nstates
-    return E, E_y
+def _vector(name: str, value: ArrayLike, n: int, unit: str) -> Array:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"`{name}` must be {n} numbers in {unit}, got {value!r}") from None
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise ParameterError(f"`{name}` must be {n} finite numbers in {unit}, got {value!r}")
+    return arr
 
 
 # --- stability of the linearized sampled loop ----------------------------------------------------
@@ -820,574 +442,57 @@ def unstable_loop_error(stability: LoopStability, **kwargs: object) -> UnstableL
     )
 
 
-# --- result --------------------------------------------------------------------------------------
+def plant_forces(
+    plant: RobotParams,
+    q: ArrayLike,
+    q_dot: ArrayLike,
+    u: ArrayLike,
+    friction: WheelFriction | None = None,
+) -> tuple[Array, Array]:
+    """(tau, F) of the compiled robot at one state: tau = B(theta) u, F = C(theta') q' + d_friction.
 
-
-@dataclass(frozen=True)
-class _View:
-    """What :mod:`omr_freq.metrics` reads from a run (t, e, channels, u, duration, F, e_f)."""
-
-    t: Array
-    e: Array
-    channels: tuple[Channel, ...]
-    u: Array | None
-    F: Array
-    F_hat: Array
-
-    @property
-    def duration(self) -> float:
-        return float(self.t[-1])
-
-    @property
-    def e_f(self) -> Array:
-        return self.F_hat - self.F
-
-    def index(self, channel: Channel) -> int:
-        return self.channels.index(channel)
-
-
-_PER_CHANNEL = (
-    "q", "q_dot", "q_measured", "q_dot_measured", "y", "qd", "qd_dot", "qd_ddot", "e", "F",
-    "F_lumped", "F_hat", "tau", "tau_observer", "Kp", "Kd",
-)  # fmt: skip
-
-
-@dataclass(frozen=True, eq=False)
-class SampledResult:
-    """One sampled-data run, at the sample instants t_k = k Ts; arrays read-only, ``(N + 1, ...)``.
-
-    Attributes
-    ----------
-    t
-        Sample instants in s, ``(N + 1,)``.
-    channels
-        ``("x", "y", "theta")`` for the robot, one channel for a channel run.
-    q, q_dot
-        True posture and velocity at the samples.
-    q_measured, q_dot_measured
-        What the controller measured (noise; the filtered velocity).
-    y
-        The observer's measurement: ``q_measured`` (TESO) or ``q_dot_measured`` (RESO, SESO).
-    qd, qd_dot, qd_ddot
-        Reference at the samples (right limits at corners).
-    e
-        True tracking error q - qd (the controller acts on the measured one).
-    F
-        True total disturbance of the true robot at t_k: C(theta') q' + d (friction, external).
-    F_lumped
-        What a perfect observer with the nominal model would estimate at t_k^+:
-        tau_observer - M_nominal q''(t_k^+); equals ``F`` without mismatch, delay and saturation.
-    F_hat
-        The observer's estimate used by the control law at sample k.
-    tau
-        Commanded generalized force (N, N, N m) before saturation.
-    tau_observer
-        The force the observer was updated with.
-    u, u_commanded
-        Applied (delayed, clipped) and commanded (unclipped) actuator signal over [t_k, t_(k+1)):
-        wheel voltages in V ``(N + 1, 3)`` for the robot, the force for a channel ``(N + 1, 1)``.
-    saturated
-        Where the command was clipped, ``(N + 1, 3)`` bool (all False without a limit or for a
-        channel).
-    Kp, Kd
-        Controller gains in use.
-    z
-        Discrete observer states before the update of sample k, ``(N + 1, n_states)``.
-    Ts, design, delay_samples
-        Sample time (s), discrete observer design, transport delay (samples).
-    observer, controller
-        Nominal observer (continuous face, initial estimates) and controller.
-    discrete_observers
-        The discrete observer of each channel.
-    plant
-        The true robot's parameters (nominal with mismatch).
-    sensors, actuators, friction, mismatch
-        The robot as built.
-    seed
-        Seed of the noise.
-    n_steps
-        Accepted DOP853 steps over the run.
-    label
-        Free text (a scenario name).
-    pd_on
-        What the PD acted on: the ``"measured"`` posture and velocity, or TESO's ``"estimated"``
-        q^ and q'^.
-    stability
-        The linearized loop's poles (:func:`sampled_loop_stability`), checked before the run.
+    The face of the compiled plant kernels that the tests hold against :mod:`omr_freq.model` and
+    :func:`omr_freq.actuation.friction_disturbance`.
     """
+    from .layout import PLANT_OMR
+    from .model import plant_block
+    from .sim.codegen import kernels
 
-    t: Array
-    channels: tuple[Channel, ...]
-    q: Array
-    q_dot: Array
-    q_measured: Array
-    q_dot_measured: Array
-    y: Array
-    qd: Array
-    qd_dot: Array
-    qd_ddot: Array
-    e: Array
-    F: Array
-    F_lumped: Array
-    F_hat: Array
-    tau: Array
-    tau_observer: Array
-    u: Array
-    u_commanded: Array
-    saturated: NDArray[np.bool_]
-    Kp: Array
-    Kd: Array
-    z: Array
-    Ts: float
-    design: Design
-    delay_samples: int
-    observer: Observer
-    controller: Controller
-    discrete_observers: tuple[DiscreteObserver, ...] = field(repr=False)
-    plant: RobotParams = field(repr=False)
-    sensors: Sensors = field(default_factory=Sensors)
-    actuators: Actuators = field(default_factory=Actuators)
-    friction: WheelFriction = field(default_factory=WheelFriction)
-    mismatch: ModelMismatch = field(default_factory=ModelMismatch)
-    seed: int = 0
-    n_steps: int = 0
-    label: str = ""
-    pd_on: PdSource = "measured"
-    stability: LoopStability | None = field(default=None, repr=False)
+    fr = WheelFriction() if friction is None else friction
+    P = plant_block(plant, fr.coulomb_n, fr.viscous_n_s_m, fr.v_eps_m_s)
+    x = np.concatenate([np.asarray(q, dtype=float), np.asarray(q_dot, dtype=float)])
+    k = kernels()
+    tau, F = np.zeros(3), np.zeros(3)
+    k.plant_force_from_u(P, 0, x[2], np.asarray(u, dtype=float), 0, tau, 0)
+    k.plant_total_force(PLANT_OMR, 0, int(fr.active), P, 0, 3, x, np.zeros(3), 0, F, 0)
+    return tau, F
 
-    def __post_init__(self) -> None:
-        n, nc = self.t.shape[0], len(self.channels)
-        for name in _PER_CHANNEL:
-            a = getattr(self, name)
-            if a.shape != (n, nc):
-                raise ParameterError(f"`{name}` must have shape {(n, nc)}, got {a.shape}")
-        nu = 3 if nc == 3 else 1
-        for name in ("u", "u_commanded"):
-            if getattr(self, name).shape != (n, nu):
-                raise ParameterError(f"`{name}` must have shape {(n, nu)}")
-        if self.saturated.shape != (n, 3):
-            raise ParameterError(f"`saturated` must have shape {(n, 3)}")
-        for f in self.__dataclass_fields__:
-            v = getattr(self, f)
-            if isinstance(v, np.ndarray):
-                v.setflags(write=False)
 
-    @property
-    def stable(self) -> bool | None:
-        """Whether the linearized sampled loop is stable (None if it was not checked)."""
-        return None if self.stability is None else self.stability.stable
+# --- running it ----------------------------------------------------------------------------------
 
-    @property
-    def is_robot(self) -> bool:
-        """True for the three-channel robot, False for a single channel."""
-        return len(self.channels) == 3
 
-    @property
-    def duration(self) -> float:
-        """Final time in s."""
-        return float(self.t[-1])
-
-    @property
-    def n_samples(self) -> int:
-        """Number of control intervals N (the arrays hold N + 1 samples)."""
-        return self.t.size - 1
-
-    @property
-    def e_f(self) -> Array:
-        """Disturbance estimation error F^ - F at the samples."""
-        return self.F_hat - self.F
-
-    @property
-    def saturation_fraction(self) -> Array:
-        """Fraction of the N control intervals in which each wheel's command was clipped, (3,)."""
-        return self.saturated[:-1].mean(axis=0)
-
-    def index(self, channel: Channel) -> int:
-        """Column of ``channel`` in the arrays."""
-        check_choice("channel", channel, self.channels)
-        return self.channels.index(channel)
-
-    def _view(self, measured: bool) -> _View:
-        e = self.q_measured - self.qd if measured else self.e
-        return _View(
-            self.t, e, self.channels, self.u if self.is_robot else None, self.F, self.F_hat
+def solve_sampled(
+    loop: Loop, *, rtol: float, atol: float, state_bound: float, max_steps: int,
+    allow_unstable: bool, damping: Array, backend: str = "numba",
+) -> SimulationResult:  # fmt: skip
+    """Check the linearized loop (refuse an unstable one unless ``allow_unstable``), then solve
+    it; the check is kept on the result (``result.stability``)."""
+    s = loop.sampling
+    opts = dict(design=s.design, sensors=s.sensors, actuators=loop.actuators,
+                algebraic=s.algebraic, pd_on=loop.pd_on, damping=damping)  # fmt: skip
+    stability = sampled_loop_stability(loop.observer, loop.controller, s.Ts, **opts)
+    if not stability.stable and not allow_unstable:
+        raise unstable_loop_error(
+            stability, observer=loop.observer, controller=loop.controller, **opts
         )
-
-    def tracking_indices(
-        self, t_from: float = 0.0, t_to: float | None = None, *, measured: bool = False
-    ) -> dict[str, float]:
-        """The paper's indices (IAExy, IAEtheta, MAExy, MAEtheta, and per channel) of the run.
-
-        From the samples with :func:`omr_freq.metrics.tracking_indices`: IAE by the trapezoid rule
-        over the sample grid with the exact integral of |linear interpolant| where e changes sign
-        (O(Ts^2) for a smooth e), MAE the largest sampled |e|, ``peak_voltage`` the largest
-        applied |u|. Plus ``saturation_fraction_max`` (robot).
-
-        Parameters
-        ----------
-        t_from, t_to
-            Window in s (default: the whole run).
-        measured
-            Use the measured error q_m - qd (what the experiment's indices see, noise included)
-            instead of the true one.
-        """
-        out = metrics.tracking_indices(self._view(measured), t_from, t_to)  # type: ignore[arg-type]
-        if self.is_robot:
-            out["saturation_fraction_max"] = float(self.saturation_fraction.max())
-        return out
-
-    def estimation_indices(
-        self, channel: Channel = "x", band: float | None = None
-    ) -> dict[str, float]:
-        """:func:`omr_freq.metrics.estimation_indices` of F^ - F on the sample grid."""
-        check_choice("channel", channel, self.channels)
-        return metrics.estimation_indices(self._view(False), channel, band)  # type: ignore[arg-type]
-
-
-# --- the loop ------------------------------------------------------------------------------------
-
-#: Per-channel signals recorded at each sample.
-_RECORDED = (
-    "q", "q_dot", "q_m", "v_m", "y", "e", "F", "F_lumped", "F_hat", "tau", "tau_obs", "Kp", "Kd",
-)  # fmt: skip
-
-
-def _vector(name: str, value: ArrayLike, n: int, unit: str) -> Array:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"`{name}` must be {n} numbers in {unit}, got {value!r}") from None
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise ParameterError(f"`{name}` must be {n} finite numbers in {unit}, got {value!r}")
-    return arr
-
-
-def _n_samples(duration: float, Ts: float) -> int:
-    ratio = duration / Ts
-    n = round(ratio)
-    if n < 1 or abs(ratio - n) > 1e-9 * max(ratio, 1.0):
-        raise ParameterError(
-            f"`duration` = {duration!r} s must be a whole number of samples of `Ts` = {Ts!r} s "
-            f"(duration/Ts = {ratio:.9g}); choose a Ts that divides the duration"
-        )
-    return int(n)
-
-
-def _check_common(
-    observer: Observer | str,
-    channels: tuple[Channel, ...],
-    nominal: RobotParams | None,
-    controller: Controller | str,
-    Ts: object,
-    design: object,
-    sensors: object,
-    actuators: object,
-    mismatch: object,
-    algebraic: object,
-    rtol: object,
-    atol: object,
-    state_bound: object,
-    seed: object,
-    lpd_default: LPD | None,
-    reference: object,
-    max_steps: object,
-) -> tuple[Observer, Controller, float]:
-    if isinstance(observer, str):
-        check_choice("observer", observer, OBSERVERS)
-        observer = Observer(observer, params=nominal or RobotParams(), channels=channels)
-    if not isinstance(observer, Observer):
-        raise ParameterError(
-            f"`observer` must be an Observer or one of {', '.join(map(repr, OBSERVERS))}, got "
-            f"{observer!r}"
-        )
-    if observer.channels != channels:
-        raise ParameterError(
-            f"`observer` observes channels {observer.channels}, the plant has {channels}; build it "
-            f"with `Observer(..., channels={channels!r})`"
-        )
-    ctrl = make_controller(
-        controller, **({} if lpd_default is None else {"lpd_default": lpd_default})
-    )
-    Ts = check_Ts(Ts)
-    check_choice("design", design, DESIGNS)
-    for name, value, cls in (
-        ("sensors", sensors, Sensors),
-        ("actuators", actuators, Actuators),
-        ("mismatch", mismatch, ModelMismatch),
-    ):
-        if not isinstance(value, cls):
-            raise ParameterError(f"`{name}` must be a {cls.__name__}, got {value!r}")
-    check_choice("algebraic", algebraic, ("solve", "delay"))
-    check_positive("rtol", rtol)
-    check_positive("atol", atol)
-    check_positive("state_bound", state_bound)
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ParameterError(f"`seed` must be a non-negative integer, got {seed!r}")
     if isinstance(max_steps, bool) or not isinstance(max_steps, int | np.integer) or max_steps < 1:
         raise ParameterError(f"`max_steps` must be a positive integer, got {max_steps!r}")
-    if not isinstance(reference, Reference):
-        raise ParameterError(
-            "`reference` must be a Reference: callable (t, piece_time) -> (qd, qd_dot, qd_ddot) "
-            f"with a `breakpoints` tuple, got {reference!r}; wrap plain functions with "
-            "FunctionReference"
-        )
-    shapes = [np.shape(v) for v in reference(0.0, None)]
-    if shapes != [(len(channels),)] * 3:
-        raise ParameterError(
-            f"`reference` must give qd, qd', qd'' of shape ({len(channels)},) for a scalar t, got "
-            f"{shapes}"
-        )
-    return observer, ctrl, Ts
-
-
-def _checked_stability(
-    observer: Observer,
-    controller: Controller,
-    Ts: float,
-    allow_unstable: bool,
-    **opts: object,
-) -> LoopStability:
-    """The loop's :class:`LoopStability`; an unstable loop is refused before it runs (it would
-    give numbers, not an error) unless ``allow_unstable``."""
-    stability = sampled_loop_stability(observer, controller, Ts, **opts)  # type: ignore[arg-type]
-    if not stability.stable and not allow_unstable:
-        raise unstable_loop_error(stability, observer=observer, controller=controller, **opts)
-    return stability
-
-
-def _loop(
-    *,
-    observer: Observer,
-    controller: Controller,
-    reference: Reference,
-    duration: float,
-    Ts: float,
-    design: Design,
-    x0: Array,
-    P: Array,
-    signals: tuple[Signal | None, ...],
-    plant: RobotParams,
-    sensors: Sensors,
-    actuators: Actuators,
-    friction: WheelFriction,
-    mismatch: ModelMismatch,
-    algebraic: str,
-    seed: int,
-    rtol: float,
-    atol: float,
-    state_bound: float,
-    max_steps: int,
-    label: str,
-    pd_on: PdSource,
-    allow_unstable: bool,
-    damping: Array,
-) -> SampledResult:
-    nc = len(observer.channels)
-    robot = nc == 3
-    N = _n_samples(duration, Ts)
-    pd_on = check_pd_on(pd_on, observer.name, design)
-    stability = _checked_stability(
-        observer, controller, Ts, allow_unstable, design=design, sensors=sensors,
-        actuators=actuators, algebraic=algebraic, pd_on=pd_on, damping=damping,
+    options = SolveOptions(  # the budget: `max_steps` DOP853 steps per sample interval
+        method="DOP853", rtol=rtol, atol=atol, state_bound=state_bound,
+        max_evaluations=int(max_steps) * 13 * loop.n_samples,
     )  # fmt: skip
-    t = np.arange(N + 1) * Ts
-    ref = [np.broadcast_to(np.asarray(a, dtype=float), (nc, N + 1)).T for a in reference(t)]
-    qd, qd_dot, qd_ddot = (np.ascontiguousarray(a) for a in ref)
-    noise = sensors.draw(N + 1, observer.channels, seed)
-    teso = observer.measured_label == "q"
-    M_nom = observer.M
-    M_true = plant.M_diag if robot else np.array([P[_P_MJ]])
-    nominal = observer.params
-
-    # Disturbance pieces: breakpoints of the signals split the sample intervals.
-    bps = sorted({float(b) for s in signals if s is not None for b in s.breakpoints})
-    bps = [b for b in bps if 0.0 < b <= duration]
-    # One piece beyond T, so the last sample sees the right limit like every other one.
-    edges = np.array([0.0, *bps, duration + Ts])
-    table = _signal_rows(signals, edges).reshape(edges.size - 1, nc * _DW)
-    bps_arr = np.array(bps)
-
-    # Velocity from the measured posture: the differentiator, started at rest on q_m[0].
-    filtered = sensors.velocity == "filtered"
-    q_m0 = x0[:nc] + noise.n_q[0]
-    if filtered:
-        Af, Bf, Cf, Df = sensors.filter_matrices(Ts)
-        xf = np.linalg.solve(np.eye(2) - Af, Bf)[:, None] * q_m0[None, :]  # (2, nc)
-        v_m0 = Cf @ xf + Df * q_m0
-    else:
-        v_m0 = x0[nc:] + noise.n_v[0]
-    bank = _bank(observer, design, Ts, q_m0 if teso else v_m0, allow_unstable)
-    A_o, By, Bt, C_o, Dy, Dt = bank.A, bank.B_y, bank.B_tau, bank.C, bank.D_y, bank.D_tau
-    z = bank.z0.copy()
-    pd_estimated = pd_on == "estimated"
-    if pd_estimated:
-        E_hat, E_hat_y = estimate_maps(bank.parts, design)
-
-    limit = actuators.u_limit_v
-    d = actuators.delay_samples
-    applied_input = actuators.observer_input == "applied"
-    if robot:
-        Ic, Is, I0 = _affine_in_angle(input_matrix_inv, nominal)
-        Bc, Bs, B0 = _affine_in_angle(input_matrix, nominal)
-    elif limit is not None:
-        raise ParameterError(
-            "`u_limit_v` applies to robot runs (a channel has no wheels): leave it None"
-        )
-    nu = 3 if robot else 1
-
-    out = {k: np.zeros((N + 1, nc)) for k in _RECORDED}
-    u_app = np.zeros((N + 1, nu))
-    u_cmd = np.zeros((N + 1, nu))
-    u_sent = np.zeros((N + 1, nu))
-    zero_u = np.zeros(nu)
-    sat = np.zeros((N + 1, 3), dtype=bool)
-    zs = np.zeros((N + 1, z.size))
-    x = x0.copy()
-    tau_prev = np.zeros(nc)
-    h = -1.0
-    n_steps = 0
-    piece = 0
-    for k in range(N + 1):
-        tk = t[k]
-        q, v = x[:nc], x[nc:]
-        q_m = q + noise.n_q[k]
-        if filtered:
-            v_m = Cf @ xf + Df * q_m
-            xf = Af @ xf + Bf[:, None] * q_m[None, :]
-        else:
-            v_m = v + noise.n_v[k]
-        y = q_m if teso else v_m
-        if pd_estimated:  # TESO's q^[k], q'^[k] instead of the measurements
-            e_m = E_hat[0] @ z + E_hat_y[0] * y - qd[k]
-            ed_m = E_hat[1] @ z + E_hat_y[1] * y - qd_dot[k]
-        else:
-            e_m, ed_m = q_m - qd[k], v_m - qd_dot[k]
-        kp, kd = controller.gains(e_m, ed_m)
-        base = M_nom * (qd_ddot[k] - kp * e_m - kd * ed_m)
-        F0 = C_o @ z + Dy * y
-        if robot:
-            c, s = math.cos(q_m[2]), math.sin(q_m[2])
-        # The command acting over [t_k, t_(k+1)): sent d samples ago (zero before the first).
-        ua = u_sent[k - d] if k >= d else zero_u
-        known = applied_input and d > 0  # the observer is told the acting command
-        if known:
-            tau_obs = (c * Bc + s * Bs + B0) @ ua if robot else ua.copy()
-            F_hat = F0 + Dt * tau_obs
-            tau = base + F_hat
-        elif algebraic == "solve":
-            tau = (base + F0) / (1.0 - Dt)
-            F_hat = F0 + Dt * tau
-        else:
-            F_hat = F0 + Dt * tau_prev
-            tau = base + F_hat
-        if robot:
-            uc = (c * Ic + s * Is + I0) @ tau
-            if limit is not None:
-                us = np.clip(uc, -limit, limit)
-                sat[k] = np.abs(uc) > limit
-                # What the controller believes it sent (tau itself when nothing was clipped).
-                tau_sent = (c * Bc + s * Bs + B0) @ us if sat[k].any() else tau
-            else:
-                us, tau_sent = uc, tau
-        else:
-            uc = us = tau
-            tau_sent = tau
-        u_cmd[k] = uc
-        u_sent[k] = us
-        if d == 0:
-            ua = us
-        u_app[k] = ua
-        if not known:
-            tau_obs = tau_sent
-        tau_prev = tau_obs
-
-        # Record sample k (before the observer update and the interval).
-        while piece + 1 < edges.size - 1 and edges[piece + 1] <= tk + 1e-12 * Ts:
-            piece += 1
-        tau_true, F_true = _forces_py(tk, x, P, table[piece], ua)
-        acc = (tau_true - F_true) / M_true
-        for key, val in (
-            ("q", q), ("q_dot", v), ("q_m", q_m), ("v_m", v_m), ("y", y), ("e", q - qd[k]),
-            ("F", F_true), ("F_lumped", tau_obs - M_nom * acc), ("F_hat", F_hat), ("tau", tau),
-            ("tau_obs", tau_obs), ("Kp", kp), ("Kd", kd),
-        ):  # fmt: skip
-            out[key][k] = val
-        zs[k] = z
-        z = A_o @ z + By @ y + Bt @ tau_obs
-        if not np.all(np.abs(z) < state_bound):
-            raise SimulationError(
-                f"the observer state left `state_bound` = {state_bound:g} (max |z| = "
-                f"{np.abs(z).max():.3g}): the sampled loop diverged; lower `Ts` or the delay, or "
-                "check the gains",
-                float(tk),
-            )
-        if k == N:
-            break
-        # Interval [t_k, t_(k+1)), split at the disturbance's breakpoints.
-        t_end = t[k + 1]
-        inner = bps_arr[(bps_arr > tk + 1e-12 * Ts) & (bps_arr < t_end - 1e-12 * Ts)] if bps else ()
-        a = tk
-        for b in (*inner, t_end):
-            while piece + 1 < edges.size - 1 and edges[piece + 1] <= a + 1e-12 * Ts:
-                piece += 1
-            x, h, status, steps, t_reached = _integrate(
-                x, a, float(b), h, P, table[piece], ua, rtol, atol, state_bound, max_steps
-            )
-            n_steps += steps
-            if status != _OK:
-                cause = {
-                    _DIVERGED: f"the plant state left `state_bound` = {state_bound:g} or became "
-                    "non-finite: the sampled loop diverged (check Ts, the delay and the gains)",
-                    _BUDGET: f"more than {max_steps} integrator steps in one sample interval "
-                    "(stiff friction? raise `v_eps_m_s`)",
-                    _UNDERFLOW: "the integrator's step size underflowed",
-                }[int(status)]
-                raise SimulationError(cause, float(t_reached))
-            a = float(b)
-
-    def ro(a: Array) -> Array:
-        return np.ascontiguousarray(a)
-
-    return SampledResult(
-        t=t,
-        channels=observer.channels,
-        q=ro(out["q"]),
-        q_dot=ro(out["q_dot"]),
-        q_measured=ro(out["q_m"]),
-        q_dot_measured=ro(out["v_m"]),
-        y=ro(out["y"]),
-        qd=qd,
-        qd_dot=qd_dot,
-        qd_ddot=qd_ddot,
-        e=ro(out["e"]),
-        F=ro(out["F"]),
-        F_lumped=ro(out["F_lumped"]),
-        F_hat=ro(out["F_hat"]),
-        tau=ro(out["tau"]),
-        tau_observer=ro(out["tau_obs"]),
-        u=u_app,
-        u_commanded=u_cmd,
-        saturated=sat,
-        Kp=ro(out["Kp"]),
-        Kd=ro(out["Kd"]),
-        z=zs,
-        Ts=Ts,
-        design=design,
-        delay_samples=d,
-        observer=observer,
-        controller=controller,
-        discrete_observers=bank.parts,
-        plant=plant,
-        sensors=sensors,
-        actuators=actuators,
-        friction=friction,
-        mismatch=mismatch,
-        seed=int(seed),
-        n_steps=n_steps,
-        label=label,
-        pd_on=pd_on,
-        stability=stability,
-    )
+    result = solve(loop, options, backend=backend)
+    return replace(result, stability=stability)
 
 
 def simulate_sampled(
@@ -1415,7 +520,8 @@ def simulate_sampled(
     lpd_default: LPD | None = None,
     pd_on: PdSource = "measured",
     allow_unstable: bool = False,
-) -> SampledResult:
+    backend: Literal["numba", "scipy"] = "numba",
+) -> SimulationResult:
     """The robot of Eq. (1) under a discrete observer and controller at sample time ``Ts``.
 
     Parameters
@@ -1423,72 +529,80 @@ def simulate_sampled(
     observer
         An :class:`~omr_freq.observers.Observer` of the three channels (name, ``wo``, initial
         estimates; its ``params`` are the nominal model of observer and controller), or a name.
-    controller, reference
-        ``LPD`` / ``NPD`` or a name (:func:`~omr_freq.controllers.make_controller`); qd(t)
-        (:class:`~omr_freq.simulate.Reference`), evaluated at the samples.
-    duration, Ts
-        Final time in s (a whole number of samples) and sample time in s (default 10 ms).
+    controller
+        ``LPD`` / ``NPD`` instance or a name for :func:`~omr_freq.controllers.make_controller`.
+    reference
+        qd(t) (:class:`~omr_freq.models.signals.Reference`), evaluated at the samples.
+    duration
+        Final time in s, a whole number of samples.
+    Ts
+        Sample time in s (default 10 ms).
     design
-        Discrete observer (:func:`omr_freq.discrete.discrete_observer`; default ``"current"``).
+        Discrete observer: ``"current"`` (default), ``"predictive"``, ``"zoh"``, ``"euler"``,
+        ``"tustin"`` (:func:`omr_freq.discrete.discrete_observer`).
     q0, q_dot0
         Initial posture (m, m, rad) and velocity of the robot.
     disturbance
         Additive unknown disturbance d(t) (Sine, Ramp, or piecewise constant signals).
     sensors, actuators, friction, mismatch
         The robot as built (:mod:`omr_freq.actuation`); defaults are ideal.
-    seed, algebraic
-        Seed of the pre-sampled noise; Tustin's tau feedthrough: ``"solve"`` the loop, or
-        ``"delay"`` it by one sample.
-    rtol, atol, max_steps, state_bound
-        DOP853 tolerances between samples, its step budget per interval, and the largest
-        |state| accepted before the run is declared diverged.
-    label, lpd_default
-        Stored in the result; what ``controller="lpd"`` means (default the simulation LPD).
-    pd_on, allow_unstable
-        The PD on the ``"measured"`` posture and velocity, or on TESO's ``"estimated"`` ones;
-        run a loop whose linearization (:func:`sampled_loop_stability`) is unstable.
-
-    Returns
-    -------
-    SampledResult
+    seed
+        Seed of the pre-sampled noise.
+    algebraic
+        Tustin's tau feedthrough: ``"solve"`` the loop, or ``"delay"`` it by one sample.
+    rtol, atol, max_steps
+        DOP853 tolerances of the plant between samples and its step budget per interval.
+    state_bound
+        Largest |state| accepted before the run is declared diverged.
+    label
+        Stored in the result.
+    lpd_default
+        What ``controller="lpd"`` means (default the simulation LPD).
+    pd_on
+        ``"measured"``: the PD acts on the measured posture and velocity; ``"estimated"``: on
+        TESO's estimates q^ and q'^ (:func:`check_pd_on`).
+    allow_unstable
+        Run a loop whose linearization (:func:`sampled_loop_stability`) is unstable instead of
+        refusing it; ``result.stable`` then says False.
+    backend
+        ``"numba"`` (compiled) or ``"scipy"`` (``solve_ivp`` between samples).
 
     Raises
     ------
+    UnstableLoopError
+        The linearized loop is unstable (names Ts, wo, the spectral radius and the largest
+        stable Ts).
     ParameterError
-        Bad input (names the argument, its value and the fix); an unstable loop without
-        ``allow_unstable`` (:class:`~omr_freq.errors.UnstableLoopError`).
+        Bad input (names the argument, its value and the fix).
     SimulationError
         Divergence or integrator failure, with the time.
     """
-    sensors = Sensors() if sensors is None else sensors
-    actuators = Actuators() if actuators is None else actuators
-    friction = WheelFriction() if friction is None else friction
-    mismatch = ModelMismatch() if mismatch is None else mismatch
     nominal = observer.params if isinstance(observer, Observer) else RobotParams()
-    obs, ctrl, Ts = _check_common(
-        observer, CHANNELS, nominal, controller, Ts, design, sensors, actuators, mismatch,
-        algebraic, rtol, atol, state_bound, seed, lpd_default, reference, max_steps,
-    )  # fmt: skip
-    if not isinstance(friction, WheelFriction):
-        raise ParameterError(f"`friction` must be a WheelFriction, got {friction!r}")
-    T = check_positive("duration", duration, "s")
+    obs = as_observer(observer, CHANNELS, nominal)
+    ctrl = make_controller(
+        controller, **({} if lpd_default is None else {"lpd_default": lpd_default})
+    )
+    mismatch = ModelMismatch() if mismatch is None else mismatch
+    if not isinstance(mismatch, ModelMismatch):
+        raise ParameterError(f"`mismatch` must be a ModelMismatch, got {mismatch!r}")
     if disturbance is not None and not isinstance(disturbance, AdditiveDisturbance):
         raise ParameterError(
             "`disturbance` must be an AdditiveDisturbance of signals d(t) (state-dependent "
             f"disturbances: use `friction`), got {disturbance!r}"
         )
-    plant = mismatch.apply(obs.params)
-    x0 = np.concatenate(
-        [_vector("q0", q0, 3, "m, m, rad"), _vector("q_dot0", q_dot0, 3, "m/s, m/s, rad/s")]
-    )
-    signals = (None, None, None) if disturbance is None else disturbance.signals
-    return _loop(
-        observer=obs, controller=ctrl, reference=reference, duration=T, Ts=Ts, design=design,
-        x0=x0, P=_pack_robot(plant, friction), signals=signals, plant=plant, sensors=sensors,
-        actuators=actuators, friction=friction, mismatch=mismatch, algebraic=algebraic,
-        seed=int(seed), rtol=float(rtol), atol=float(atol), state_bound=float(state_bound),
-        max_steps=int(max_steps), label=label, pd_on=pd_on, allow_unstable=bool(allow_unstable),
-        damping=np.diag(coriolis_matrix(obs.params, 0.0)),
+    check_pd_on(pd_on, obs.name, design)
+    loop = Loop(
+        obs, ctrl, reference, duration, _vector("q0", q0, 3, "m, m, rad"),
+        _vector("q_dot0", q_dot0, 3, "m/s, m/s, rad/s"), plant=mismatch.apply(obs.params),
+        disturbance=disturbance, friction=WheelFriction() if friction is None else friction,
+        actuation="voltage", actuators=Actuators() if actuators is None else actuators,
+        sampling=Sampling(Ts, design, Sensors() if sensors is None else sensors, seed, algebraic),
+        pd_on=pd_on, label=label,
+    )  # fmt: skip
+    return solve_sampled(
+        loop, rtol=rtol, atol=atol, state_bound=state_bound, max_steps=max_steps,
+        allow_unstable=allow_unstable, damping=np.diag(coriolis_matrix(obs.params, 0.0)),
+        backend=backend,
     )  # fmt: skip
 
 
@@ -1519,7 +633,8 @@ def simulate_sampled_channel(
     lpd_default: LPD | None = None,
     pd_on: PdSource = "measured",
     allow_unstable: bool = False,
-) -> SampledResult:
+    backend: Literal["numba", "scipy"] = "numba",
+) -> SimulationResult:
     """One channel alone (Sec. 4.2), M_j q'' + F = tau, with the force held over each sample.
 
     Parameters are those of :func:`simulate_sampled`, and (as in
@@ -1530,28 +645,29 @@ def simulate_sampled_channel(
     """
     check_choice("channel", channel, CHANNELS)
     check_choice("total", total, ("given", "coupled"))
-    sensors = Sensors() if sensors is None else sensors
-    mismatch = ModelMismatch() if mismatch is None else mismatch
-    actuators = Actuators(delay_samples=delay_samples, observer_input=observer_input)
     nominal = observer.params if isinstance(observer, Observer) else RobotParams()
-    obs, ctrl, Ts = _check_common(
-        observer, (channel,), nominal, controller, Ts, design, sensors, actuators, mismatch,
-        algebraic, rtol, atol, state_bound, seed, lpd_default, reference, max_steps,
-    )  # fmt: skip
-    T = check_positive("duration", duration, "s")
+    obs = as_observer(observer, (channel,), nominal)
+    ctrl = make_controller(
+        controller, **({} if lpd_default is None else {"lpd_default": lpd_default})
+    )
+    mismatch = ModelMismatch() if mismatch is None else mismatch
     if disturbance is not None and not isinstance(disturbance, Signal):
         raise ParameterError(f"`disturbance` must be a Signal or None, got {disturbance!r}")
-    plant = mismatch.apply(obs.params)
-    c_jj = coriolis_matrix(obs.params, 0.0)[CHANNELS.index(channel), CHANNELS.index(channel)]
-    x = np.array([_vector("x0", [x0], 1, "m")[0], _vector("x_dot0", [x_dot0], 1, "m/s")[0]])
-    return _loop(
-        observer=obs, controller=ctrl, reference=reference, duration=T, Ts=Ts, design=design,
-        x0=x, P=_pack_channel(plant, channel, total == "coupled"), signals=(disturbance,),
-        plant=plant, sensors=sensors, actuators=actuators, friction=WheelFriction(),
-        mismatch=mismatch, algebraic=algebraic, seed=int(seed), rtol=float(rtol),
-        atol=float(atol), state_bound=float(state_bound), max_steps=int(max_steps), label=label,
-        pd_on=pd_on, allow_unstable=bool(allow_unstable),
-        damping=np.array([c_jj if total == "coupled" else 0.0]),
+    check_pd_on(pd_on, obs.name, design)
+    j = CHANNELS.index(channel)
+    c_jj = coriolis_matrix(obs.params, 0.0)[j, j]
+    loop = Loop(
+        obs, ctrl, reference, duration, _vector("x0", [x0], 1, "m"),
+        _vector("x_dot0", [x_dot0], 1, "m/s"), plant=mismatch.apply(obs.params),
+        disturbance=disturbance, total=total,
+        actuators=Actuators(delay_samples=delay_samples, observer_input=observer_input),
+        sampling=Sampling(Ts, design, Sensors() if sensors is None else sensors, seed, algebraic),
+        pd_on=pd_on, label=label,
+    )  # fmt: skip
+    return solve_sampled(
+        loop, rtol=rtol, atol=atol, state_bound=state_bound, max_steps=max_steps,
+        allow_unstable=allow_unstable, damping=np.array([c_jj if total == "coupled" else 0.0]),
+        backend=backend,
     )  # fmt: skip
 
 
@@ -1573,7 +689,7 @@ def run_sampled(
     atol: float = 1e-12,
     pd_on: PdSource = "measured",
     allow_unstable: bool = False,
-) -> SampledResult:
+) -> SimulationResult:
     """A scenario of :mod:`omr_freq.scenarios` (a name or a Scenario), sampled.
 
     ``observer`` / ``controller`` default to the scenario's (``"lpd"`` means the scenario's LPD);
@@ -1581,6 +697,8 @@ def run_sampled(
     Channel scenarios take no friction and no saturation. ``pd_on`` and ``allow_unstable`` as
     for :func:`simulate_sampled`.
     """
+    from .scenarios import SCENARIO_NAMES, Scenario, scenario  # the paper's study, lazily
+
     if isinstance(sc, str):
         check_choice("scenario", sc, SCENARIO_NAMES)
         sc = scenario(sc)

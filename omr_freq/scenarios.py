@@ -31,9 +31,8 @@ Choices the paper leaves open, made here and stated once:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
-from functools import cache, cached_property
+from functools import cache
 from types import MappingProxyType
 from typing import Literal
 
@@ -42,6 +41,15 @@ from numpy.typing import NDArray
 
 from .controllers import LPD, LPD_EXPERIMENT, LPD_SIMULATION, Controller, make_controller
 from .errors import ParameterError, check_choice, check_positive
+from .models.signals import (  # re-exported: the paper's scenarios are built from them
+    CircleReference,
+    ConstantReference,
+    HeldGaussian,
+    Ramp,
+    Sine,
+    SquareReference,
+    Step,
+)
 from .observers import Observer
 from .params import CHANNELS, OBSERVERS, Channel, ObserverName, RobotParams
 from .simulate import (
@@ -71,276 +79,6 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
-
-
-def _finite(name: str, value: object) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ParameterError(f"`{name}` must be a finite number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ParameterError(f"`{name}` must be a finite number, got {v!r}")
-    return v
-
-
-def _pick(t: float | Array, piece_time: float | None) -> float | Array:
-    return t if piece_time is None else piece_time
-
-
-# --- signals -----------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Step:
-    """``value`` for t >= ``t0``, zero before (N or N m)."""
-
-    value: float
-    t0: float = 0.0
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "value", _finite("value", self.value))
-        object.__setattr__(self, "t0", _finite("t0", self.t0))
-
-    @property
-    def breakpoints(self) -> tuple[float, ...]:
-        """The step instant, if after t = 0."""
-        return (self.t0,) if self.t0 > 0 else ()
-
-    def __call__(self, t: float | Array, piece_time: float | None = None) -> float | Array:
-        on = np.asarray(_pick(t, piece_time)) >= self.t0
-        return np.where(on, self.value, 0.0) * np.ones(np.shape(t))
-
-    def derivative(self, t: float | Array, piece_time: float | None = None) -> float | Array:
-        """Zero between steps (the jump itself is excluded, as a breakpoint)."""
-        return np.zeros(np.shape(t))
-
-
-@dataclass(frozen=True)
-class Sine:
-    """offset + amplitude sin(omega t + phase)."""
-
-    amplitude: float
-    omega: float = 1.0
-    phase: float = 0.0
-    offset: float = 0.0
-
-    def __post_init__(self) -> None:
-        for f in ("amplitude", "omega", "phase", "offset"):
-            object.__setattr__(self, f, _finite(f, getattr(self, f)))
-
-    breakpoints: tuple[float, ...] = ()
-
-    def __call__(self, t: float | Array, piece_time: float | None = None) -> float | Array:
-        return self.offset + self.amplitude * np.sin(self.omega * np.asarray(t) + self.phase)
-
-    def derivative(self, t: float | Array, piece_time: float | None = None) -> float | Array:
-        """amplitude omega cos(omega t + phase)."""
-        return self.amplitude * self.omega * np.cos(self.omega * np.asarray(t) + self.phase)
-
-    def smooth_part(self) -> tuple[float, float, float, float, float]:
-        """(offset, slope, amplitude, omega, phase) of the compiled disturbance table."""
-        return (self.offset, 0.0, self.amplitude, self.omega, self.phase)
-
-
-@dataclass(frozen=True)
-class Ramp:
-    """offset + slope t (a disturbance with constant derivative, for Theorem 1)."""
-
-    slope: float
-    offset: float = 0.0
-    breakpoints: tuple[float, ...] = ()
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "slope", _finite("slope", self.slope))
-        object.__setattr__(self, "offset", _finite("offset", self.offset))
-
-    def __call__(self, t: float | Array, piece_time: float | None = None) -> float | Array:
-        return self.offset + self.slope * np.asarray(t, dtype=float)
-
-    def derivative(self, t: float | Array, piece_time: float | None = None) -> float | Array:
-        """The slope."""
-        return self.slope * np.ones(np.shape(t))
-
-    def smooth_part(self) -> tuple[float, float, float, float, float]:
-        """(offset, slope, amplitude, omega, phase) of the compiled disturbance table."""
-        return (self.offset, self.slope, 0.0, 0.0, 0.0)
-
-
-@dataclass(frozen=True)
-class HeldGaussian:
-    """mean + std r_k on [k hold, (k + 1) hold), r_k standard normal, pre-sampled from ``seed``.
-
-    Parameters
-    ----------
-    mean, std
-        Offset and scale (Fig. 9: 5 and 2 N).
-    hold
-        Hold time of each sample in s (0.01 s here; the paper does not give it).
-    duration
-        Samples are drawn for [0, duration); later times keep the last sample.
-    seed
-        ``numpy.random.default_rng`` seed: the signal is a deterministic function of time.
-    """
-
-    mean: float
-    std: float
-    hold: float = 0.01
-    duration: float = 10.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "mean", _finite("mean", self.mean))
-        object.__setattr__(self, "std", _finite("std", self.std))
-        check_positive("hold", self.hold, "s")
-        check_positive("duration", self.duration, "s")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer):
-            raise ParameterError(f"`seed` must be an integer, got {self.seed!r}")
-
-    @property
-    def n_samples(self) -> int:
-        """Number of held samples covering [0, duration)."""
-        return max(1, math.ceil(self.duration / self.hold - 1e-9))
-
-    @cached_property
-    def samples(self) -> Array:
-        """The held values mean + std r_k, read-only."""
-        r = np.random.default_rng(int(self.seed)).standard_normal(self.n_samples)
-        out = self.mean + self.std * r
-        out.setflags(write=False)
-        return out
-
-    @property
-    def breakpoints(self) -> tuple[float, ...]:  # type: ignore[override]
-        """The hold instants k hold, k = 1 .. n - 1."""
-        return tuple(k * self.hold for k in range(1, self.n_samples))
-
-    @cached_property
-    def _edges(self) -> Array:
-        return np.asarray(self.breakpoints, dtype=float)
-
-    def __call__(self, t: float | Array, piece_time: float | None = None) -> float | Array:
-        # Sample k holds from the k-th breakpoint on: counting breakpoints <= t is exact at the
-        # hold instants (floor(t / hold) is not: 0.03 / 0.01 = 2.9999999999999996).
-        k = np.searchsorted(self._edges, np.asarray(_pick(t, piece_time), dtype=float), "right")
-        vals = self.samples[k]
-        return vals * np.ones(np.shape(t)) if np.ndim(vals) == 0 else vals
-
-    def derivative(self, t: float | Array, piece_time: float | None = None) -> float | Array:
-        """Zero within each hold interval (the jumps are breakpoints, F' is unbounded there)."""
-        return np.zeros(np.shape(t))
-
-
-# --- references --------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class ConstantReference:
-    """qd = ``value`` (one entry per channel), qd' = qd'' = 0."""
-
-    value: tuple[float, ...] = (0.0,)
-    breakpoints: tuple[float, ...] = ()
-
-    def __post_init__(self) -> None:
-        object.__setattr__(
-            self, "value", tuple(_finite("value", v) for v in np.atleast_1d(self.value))
-        )
-
-    def __call__(
-        self, t: float | Array, piece_time: float | None = None
-    ) -> tuple[Array, Array, Array]:
-        v = np.asarray(self.value)
-        if np.ndim(t) == 0:
-            return v.copy(), np.zeros_like(v), np.zeros_like(v)
-        shape = (v.size, np.size(t))
-        return np.broadcast_to(v[:, None], shape).copy(), np.zeros(shape), np.zeros(shape)
-
-
-@dataclass(frozen=True)
-class CircleReference:
-    """Eq. (37): xd = R cos(w t), yd = R sin(w t), thetad = w_theta t (R = 0.8 m, w = pi/15,
-    w_theta = pi/20 rad/s)."""
-
-    radius: float = 0.8
-    omega: float = math.pi / 15.0
-    omega_theta: float = math.pi / 20.0
-    breakpoints: tuple[float, ...] = ()
-
-    def __post_init__(self) -> None:
-        check_positive("radius", self.radius, "m")
-        object.__setattr__(self, "omega", _finite("omega", self.omega))
-        object.__setattr__(self, "omega_theta", _finite("omega_theta", self.omega_theta))
-
-    def __call__(
-        self, t: float | Array, piece_time: float | None = None
-    ) -> tuple[Array, Array, Array]:
-        t = np.asarray(t, dtype=float)
-        R, w, wt = self.radius, self.omega, self.omega_theta
-        c, s = np.cos(w * t), np.sin(w * t)
-        zero = np.zeros_like(t)
-        return (
-            np.array([R * c, R * s, wt * t]),
-            np.array([-R * w * s, R * w * c, wt + zero]),
-            np.array([-R * w * w * c, -R * w * w * s, zero]),
-        )
-
-    def table(self, edges: Array) -> Array:
-        """Rows [a, b, t_k, c, s, w] per segment and channel of the compiled reference table."""
-        tab = np.zeros((len(edges) - 1, 3, 6))
-        tab[:, 0, 3], tab[:, 0, 5] = self.radius, self.omega
-        tab[:, 1, 4], tab[:, 1, 5] = self.radius, self.omega
-        tab[:, 2, 1] = self.omega_theta
-        return tab
-
-
-@dataclass(frozen=True)
-class SquareReference:
-    """Eqs. (38)-(40): a square of side ``side`` m at ``side/period`` m/s, turning by pi along the
-    2nd and 4th sides; corners at t = period, 2 period, 3 period; at rest at (0, 0, 2 pi) after
-    4 period.
-
-    The reference velocity jumps at each corner; qd'' is zero inside the pieces (the impulses at
-    the corners are not fed to the controller, as in the paper's law (11)).
-    """
-
-    side: float = 1.0
-    period: float = 10.0
-
-    def __post_init__(self) -> None:
-        check_positive("side", self.side, "m")
-        check_positive("period", self.period, "s")
-
-    @property
-    def breakpoints(self) -> tuple[float, ...]:  # type: ignore[override]
-        """The three corners and the end of the last side."""
-        return tuple(k * self.period for k in (1, 2, 3, 4))
-
-    def _piece(self, t: float | Array, piece_time: float | None) -> Array:
-        # Count the corners <= t (exact at the corners, unlike floor(t / period)).
-        edges = np.asarray(self.breakpoints)
-        return np.searchsorted(edges, np.asarray(_pick(t, piece_time), dtype=float), "right")
-
-    def __call__(
-        self, t: float | Array, piece_time: float | None = None
-    ) -> tuple[Array, Array, Array]:
-        t = np.asarray(t, dtype=float)
-        k = np.broadcast_to(self._piece(t, piece_time), t.shape)
-        L, P = self.side, self.period
-        v, w = L / P, math.pi / P
-        tau = t - k * P  # time within the piece
-        # Per piece: start point and velocity of (x, y, theta).
-        start = np.array(
-            [
-                [0.0, 0.0, 0.0],
-                [L, 0.0, 0.0],
-                [L, L, math.pi],
-                [0.0, L, math.pi],
-                [0.0, 0.0, 2 * math.pi],
-            ]
-        )
-        vel = np.array([[v, 0.0, 0.0], [0.0, v, w], [-v, 0.0, 0.0], [0.0, -v, w], [0.0, 0.0, 0.0]])
-        qd_dot = vel[k].T if t.ndim else vel[int(k)]
-        qd = (start[k] + vel[k] * tau[..., None]).T if t.ndim else start[int(k)] + vel[int(k)] * tau
-        return np.asarray(qd, dtype=float), np.asarray(qd_dot, dtype=float), np.zeros_like(qd)
 
 
 # --- scenarios ---------------------------------------------------------------------------------
@@ -570,6 +308,7 @@ def run(
     atol: float = 1e-10,
     dt_output: float | None = None,
     u_limit: float | None = None,
+    backend: str = "auto",
 ) -> SimulationResult:
     """Simulate a :class:`Scenario` (registered or not).
 
@@ -587,6 +326,9 @@ def run(
         Seed of a random disturbance (ignored by deterministic scenarios).
     rtol, atol, dt_output, u_limit
         Passed to the simulator (``u_limit`` robot only).
+    backend
+        ``"auto"`` (compiled where the signals tabulate), ``"numba"``, ``"scipy"`` or
+        ``"control"`` (:func:`omr_freq.sim.solve`).
     """
     if not isinstance(sc, Scenario):
         raise ParameterError(f"`sc` must be a Scenario, got {sc!r}")
@@ -604,6 +346,7 @@ def run(
         atol=atol,
         dt_output=sc.dt_output if dt_output is None else dt_output,
         label=sc.name,
+        backend=backend,
     )
     if sc.model == "robot":
         dist = sc.disturbance
@@ -630,10 +373,12 @@ def _run_cached(
     rtol: float,
     atol: float,
     dt_output: float | None,
+    backend: str,
 ) -> SimulationResult:
     return run(
-        scenario(name), observer, controller, seed=seed, rtol=rtol, atol=atol, dt_output=dt_output
-    )
+        scenario(name), observer, controller, seed=seed, rtol=rtol, atol=atol, dt_output=dt_output,
+        backend=backend,
+    )  # fmt: skip
 
 
 def run_scenario(
@@ -645,6 +390,7 @@ def run_scenario(
     rtol: float = 1e-9,
     atol: float = 1e-10,
     dt_output: float | None = None,
+    backend: str = "auto",
 ) -> SimulationResult:
     """Run a registered scenario by name; results are cached (they are immutable).
 
@@ -652,7 +398,7 @@ def run_scenario(
     ----------
     name
         One of :data:`SCENARIO_NAMES`.
-    observer, controller, seed, rtol, atol, dt_output
+    observer, controller, seed, rtol, atol, dt_output, backend
         As in :func:`run`; ``observer`` is a name here (so the call can be cached).
 
     Raises
@@ -669,5 +415,5 @@ def run_scenario(
         raise ParameterError(f"`seed` must be an integer or None, got {seed!r}")
     return _run_cached(
         name, observer, controller, None if seed is None else int(seed), float(rtol),
-        float(atol), dt_output,
+        float(atol), dt_output, str(backend),
     )  # fmt: skip

@@ -298,7 +298,7 @@ def test_typst_source_escapes_text(cmp):
 def test_frequency_claims_fill_the_front_table_with_closed_form_numbers():
     wo = 5.0
     by_id = {c.id: c for c in evaluate_claims(wo, time_domain=False)}
-    assert len(by_id) == 5
+    assert len(by_id) == 6, f"the frequency-domain claims: {sorted(by_id)}"
     for c in by_id.values():
         assert c.summary and c.paper_value and c.our_value, f"{c.id}: empty front-table field"
         why = report.first_sentence(c.explanation)

@@ -402,9 +402,9 @@ def test_held_gaussian_scenario_runs_at_other_sample_time() -> None:
 
 
 def test_unrepresentable_disturbance_is_refused() -> None:
-    """A FunctionSignal cannot be tabulated per piece: ParameterError naming simulate."""
+    """A FunctionSignal cannot be tabulated per piece: ParameterError naming the alternative."""
     sig = FunctionSignal(lambda t: t * t)
-    with pytest.raises(ParameterError, match=r"omr_freq\.simulate"):
+    with pytest.raises(ParameterError, match=r"cannot represent.*backend='scipy'"):
         simulate_sampled_channel(
             "seso", "lpd", ConstantReference((0.0,)), duration=1.0, disturbance=sig
         )

@@ -40,7 +40,8 @@ def test_run_real_defaults_are_the_realistic_robot(real_pair: dict[str, SampledR
     assert r.Ts == 0.01 and r.design == "current", f"{r.Ts}, {r.design}"
     assert r.sensors == OPTITRACK, "sensors"
     assert r.actuators.u_limit_v == 24.0 and r.actuators.delay_samples == 0, "actuators"
-    assert r.friction == REALISTIC_FRICTION and r.mismatch == REALISTIC_MISMATCH, "friction"
+    assert r.friction == REALISTIC_FRICTION, "friction"
+    assert r.plant == REALISTIC_MISMATCH.apply(r.observer.params), "mismatched plant"
     assert r.plant.m == pytest.approx(1.1 * r.observer.params.m), "mismatched plant"
 
 
@@ -63,7 +64,8 @@ def test_run_real_can_switch_everything_off() -> None:
         "circle", "seso", "npd", sensors=Sensors(), friction=WheelFriction(), saturation_v=None,
         mismatch=ModelMismatch(), duration=3.0,
     )  # fmt: skip
-    assert r.actuators.u_limit_v is None and not r.friction.active and not r.mismatch.active
+    assert r.actuators.u_limit_v is None and not r.friction.active
+    assert r.plant == r.observer.params, "no mismatch"
     assert np.array_equal(r.q_measured, r.q), "ideal sensors measured noise"
 
 

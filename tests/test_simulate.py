@@ -33,12 +33,12 @@ from omr_freq.scenarios import (
     run_scenario,
     scenario,
 )
+from omr_freq.sim.pack import affine_in_angle
 from omr_freq.simulate import (
     AdditiveDisturbance,
     FunctionReference,
     FunctionSignal,
     SimulationResult,
-    _affine_in_angle,
     simulate,
     simulate_channel,
 )
@@ -79,8 +79,8 @@ def square_seso_npd() -> SimulationResult:
 
 def test_affine_angle_matrices_match_model() -> None:
     """B(theta) and B(theta)^-1 read off model.py as cos/sin/1 parts reproduce model.py."""
-    Bc, Bs, B0 = _affine_in_angle(model.input_matrix, P)
-    Ic, Is, I0 = _affine_in_angle(model.input_matrix_inv, P)
+    Bc, Bs, B0 = affine_in_angle(model.input_matrix, P)
+    Ic, Is, I0 = affine_in_angle(model.input_matrix_inv, P)
     for theta in np.linspace(-7.0, 7.0, 23):
         c, s = math.cos(theta), math.sin(theta)
         assert np.allclose(c * Bc + s * Bs + B0, model.input_matrix(P, theta), rtol=1e-13), (
@@ -503,7 +503,7 @@ BAD_SIMULATE = [
     ({"u_limit": -24.0}, "`u_limit` must be a positive"),
     ({"reference": lambda t: t}, "`reference` must be a Reference"),
     ({"reference": ConstantReference((0.0,))}, r"qd with shape \(3,\)"),
-    ({"disturbance": lambda t, q, v: q}, "`disturbance` must be a RobotDisturbance"),
+    ({"disturbance": lambda t, q, v: q}, "`disturbance` must be an AdditiveDisturbance"),
     ({"robot": "paper"}, "`robot` must be a RobotParams"),
     ({"max_evaluations": 1.5}, "`max_evaluations` must be a positive integer"),
 ]

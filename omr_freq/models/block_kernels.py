@@ -36,12 +36,12 @@ ACT_SIZE = 73
 KERNEL_CONSTANTS = ("ACT_BCI", "ACT_BO", "ACT_TP", "ACT_TO", "ACT_ULIM", "ACT_SIZE")
 
 
-def obs_stride(r):  # noqa: ANN001, ANN201
+def obs_stride(r):
     """Floats per channel in an observer block of r states."""
     return r * r + 5 * r + 5
 
 
-def obs_output(P, o, r, j, z, oz, y):  # noqa: ANN001, ANN201
+def obs_output(P, o, r, j, z, oz, y):
     """F^ of channel j without the tau feedthrough: C z + D_y y."""
     b = o + j * obs_stride(r)
     c = b + r * r + 2 * r
@@ -51,17 +51,17 @@ def obs_output(P, o, r, j, z, oz, y):  # noqa: ANN001, ANN201
     return fh
 
 
-def obs_feedthrough_tau(P, o, r, j):  # noqa: ANN001, ANN201
+def obs_feedthrough_tau(P, o, r, j):
     """D_tau of channel j (nonzero only for a discretized observer with a tau feedthrough)."""
     return P[o + j * obs_stride(r) + r * r + 3 * r + 1]
 
 
-def obs_mass(P, o, r, j):  # noqa: ANN001, ANN201
+def obs_mass(P, o, r, j):
     """The observer's nominal inertia M_j of channel j."""
     return P[o + j * obs_stride(r) + r * r + 3 * r + 2]
 
 
-def obs_update(P, o, r, j, z, oz, y, tau, out, oo):  # noqa: ANN001, ANN201
+def obs_update(P, o, r, j, z, oz, y, tau, out, oo):
     """A z + B_y y + B_tau tau of channel j into out[oo:oo + r] (z' or z[k + 1])."""
     b = o + j * obs_stride(r)
     for i in range(r):
@@ -71,7 +71,7 @@ def obs_update(P, o, r, j, z, oz, y, tau, out, oo):  # noqa: ANN001, ANN201
         out[oo + i] = acc
 
 
-def obs_estimate(P, o, r, j, z, oz, y, which):  # noqa: ANN001, ANN201
+def obs_estimate(P, o, r, j, z, oz, y, which):
     """The observer's estimate of q (which = 0) or q' (which = 1) of channel j."""
     e = o + j * obs_stride(r) + r * r + 3 * r + 3 + which * (r + 1)
     acc = P[e + r] * y
@@ -80,7 +80,7 @@ def obs_estimate(P, o, r, j, z, oz, y, which):  # noqa: ANN001, ANN201
     return acc
 
 
-def expit(x):  # noqa: ANN001, ANN201
+def expit(x):
     """1 / (1 + exp(-x)) without overflow for any finite x."""
     if x >= 0.0:
         return 1.0 / (1.0 + math.exp(-x))
@@ -88,7 +88,7 @@ def expit(x):  # noqa: ANN001, ANN201
     return ez / (1.0 + ez)
 
 
-def pd_gains(kind, shared, P, o, e, ed):  # noqa: ANN001, ANN201
+def pd_gains(kind, shared, P, o, e, ed):
     """(kp, kd) of Eq. (10) at (e, e'); constant for an LPD."""
     if kind == CTRL_NPD:
         w = e * ed
@@ -98,12 +98,12 @@ def pd_gains(kind, shared, P, o, e, ed):  # noqa: ANN001, ANN201
     return P[o], P[o + 2]
 
 
-def control_law(M, qddd, kp, kd, e, ed, fh):  # noqa: ANN001, ANN201
+def control_law(M, qddd, kp, kd, e, ed, fh):
     """Eqs. (8)-(9): tau = M (qd'' - kp e - kd e') + F^."""
     return M * (qddd - kp * e - kd * ed) + fh
 
 
-def actuate(mode, sat, P, oa, op, th, tau, ot, tp, otp, to, oto, u, ou, want_u):  # noqa: ANN001, ANN201
+def actuate(mode, sat, P, oa, op, th, tau, ot, tp, otp, to, oto, u, ou, want_u):
     """Commanded force tau[ot:ot + 3] -> applied tp, observer's to and wheel voltages u."""
     if mode == ACT_CONSTANT:
         for i in range(3):

@@ -22,6 +22,7 @@ __all__ = [
     "KERNELS",
     "OMR_SIZE",
     "plant_F_dot",
+    "plant_accel",
     "plant_force_from_u",
     "plant_total_force",
 ]
@@ -43,13 +44,13 @@ KERNEL_CONSTANTS = (
 )  # fmt: skip
 
 
-def b_entry(P, o, ct, st, i, j):  # noqa: ANN001, ANN201
+def b_entry(P, o, ct, st, i, j):
     """Entry (i, j) of a matrix stored as cos/sin/constant parts at P[o:o + 27]."""
     q = i * 3 + j
     return ct * P[o + q] + st * P[o + 9 + q] + P[o + 18 + q]
 
 
-def plant_force_from_u(P, o, th, u, ou, tau, ot):  # noqa: ANN001, ANN201
+def plant_force_from_u(P, o, th, u, ou, tau, ot):
     """tau = B_plant(theta) u: the generalized force of wheel voltages u[ou:ou + 3]."""
     ct = math.cos(th)
     st = math.sin(th)
@@ -60,7 +61,7 @@ def plant_force_from_u(P, o, th, u, ou, tau, ot):  # noqa: ANN001, ANN201
         tau[ot + i] = acc
 
 
-def plant_total_force(plant, coupled, fric, P, o, nc, x, d, od, F, oF):  # noqa: ANN001, ANN201
+def plant_total_force(plant, coupled, fric, P, o, nc, x, d, od, F, oF):
     """F of the plant at state x = [q, q', ...] with the external disturbance d[od:od + nc]."""
     if plant == PLANT_OMR:
         for j in range(3):
@@ -86,14 +87,19 @@ def plant_total_force(plant, coupled, fric, P, o, nc, x, d, od, F, oF):  # noqa:
         F[oF] = d[od] + coupled * P[o + 1] * x[1]
 
 
-def plant_mass(plant, P, o, j):  # noqa: ANN001, ANN201
+def plant_mass(plant, P, o, j):
     """The plant's inertia M_j of channel j."""
     if plant == PLANT_OMR:
         return P[o + OMR_M + j]
     return P[o]
 
 
-def plant_F_dot(plant, coupled, P, o, nc, x, acc, oa, dd, odd, out, oo):  # noqa: ANN001, ANN201
+def plant_accel(plant, P, o, j, tau, F):
+    """Eq. (1) per channel: q_j'' = (tau_j - F_j) / M_j (M q'' + F = tau, M diagonal)."""
+    return (tau - F) / plant_mass(plant, P, o, j)
+
+
+def plant_F_dot(plant, coupled, P, o, nc, x, acc, oa, dd, odd, out, oo):
     """F' along the trajectory: C(theta') q'' + theta'' C1 q' + d' (robot; wheel friction left out,
     see :meth:`omr_freq.sim.result.SimulationResult`), or C_jj q'' + d' (coupled channel)."""
     if plant == PLANT_OMR:
@@ -108,5 +114,5 @@ def plant_F_dot(plant, coupled, P, o, nc, x, acc, oa, dd, odd, out, oo):  # noqa
         out[oo] = dd[odd] + coupled * P[o + 1] * acc[oa]
 
 
-KERNELS = (b_entry, plant_force_from_u, plant_total_force, plant_mass, plant_F_dot)
+KERNELS = (b_entry, plant_force_from_u, plant_total_force, plant_mass, plant_accel, plant_F_dot)
 INLINE = ()

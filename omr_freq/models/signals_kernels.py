@@ -1,12 +1,15 @@
 """Kernels of the references and disturbances: one formula each, read from per-segment tables.
 
-A reference is tabulated per segment k of [0, T] and channel j as the row [a, b, t_k, c, s, w]:
+A reference is tabulated per segment k of [0, T] and channel j as the row
+[a, b, t_k, c, s, w, a2, a3]:
 
-    qd = a + b (t - t_k) + c cos(w t) + s sin(w t),
+    qd = a + b u + a2 u^2 + a3 u^3 + c cos(w t) + s sin(w t),   u = t - t_k,
 
-which holds the constant, the circle (Eq. 37) and the square (Eqs. 38-40) exactly; its first two
-derivatives follow. A disturbance has a smooth part per channel [offset, slope, amp, w, phase]
-(offset + slope t + amp sin(w t + phase)) plus a constant per segment (steps, held samples).
+which holds the constant, the circle (Eq. 37), the square (Eqs. 38-40) and any cubic piece exactly;
+its first two derivatives follow. (A reference given as plain functions reaches the kernels one
+time at a time, as the row [qd(t), qd'(t), t, 0, 0, 0, qd''(t)/2, 0].) A disturbance has a smooth
+part per channel [offset, slope, amp, w, phase] (offset + slope t + amp sin(w t + phase)) plus a
+constant per segment (steps, held samples).
 The reference and disturbance types of :mod:`omr_freq.models.signals` produce these tables and
 evaluate themselves with these same functions.
 """
@@ -15,15 +18,15 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["KERNELS", "REF_ROW", "DIST_ROW", "disturbance_eval", "reference_eval"]
+__all__ = ["DIST_ROW", "KERNELS", "REF_ROW", "disturbance_eval", "reference_eval"]
 
-REF_ROW = 6  # floats per segment and channel of a reference table
+REF_ROW = 8  # floats per segment and channel of a reference table
 DIST_ROW = 5  # floats per channel of a disturbance's smooth part
 
 KERNEL_CONSTANTS = ("REF_ROW", "DIST_ROW")
 
 
-def reference_eval(P, o, k, nc, t, out, oq, oqd, oqdd):  # noqa: ANN001, ANN201
+def reference_eval(P, o, k, nc, t, out, oq, oqd, oqdd):
     """qd, qd', qd'' of every channel at t in segment k into out[oq + j], out[oqd + j], ...
 
     Channels of one frequency (x and y of the circle) share one cos/sin.
@@ -36,9 +39,12 @@ def reference_eval(P, o, k, nc, t, out, oq, oqd, oqdd):  # noqa: ANN001, ANN201
         b = P[r + 1]
         c = P[r + 3]
         s = P[r + 4]
-        qd = P[r] + b * (t - P[r + 2])
-        qdd = b
-        qddd = 0.0
+        a2 = P[r + 6]
+        a3 = P[r + 7]
+        u = t - P[r + 2]
+        qd = P[r] + u * (b + u * (a2 + u * a3))
+        qdd = b + u * (2.0 * a2 + 3.0 * u * a3)
+        qddd = 2.0 * a2 + 6.0 * u * a3
         if c != 0.0 or s != 0.0:
             w = P[r + 5]
             if w != w_prev:
@@ -47,13 +53,13 @@ def reference_eval(P, o, k, nc, t, out, oq, oqd, oqdd):  # noqa: ANN001, ANN201
                 w_prev = w
             qd += c * cw + s * sw
             qdd += w * (s * cw - c * sw)
-            qddd = -w * w * (c * cw + s * sw)
+            qddd += -w * w * (c * cw + s * sw)
         out[oq + j] = qd
         out[oqd + j] = qdd
         out[oqdd + j] = qddd
 
 
-def disturbance_eval(P, o, k, nc, t, out, od, odd):  # noqa: ANN001, ANN201
+def disturbance_eval(P, o, k, nc, t, out, od, odd):
     """The disturbance d and its derivative d' of every channel at t in segment k."""
     for j in range(nc):
         r = o + j * DIST_ROW

@@ -1,10 +1,11 @@
 """One compiled module from the kernel sources of every stage, cached on disk by a hash.
 
 The equations of the loop (signals, plants, observers, controllers, actuation) and the solver
-(the stepper, the drivers, the metrics) are written once, as plain numeric Python functions in the
-modules that own them; each such module lists them in ``KERNELS`` (those numba should inline into
-their callers also in ``INLINE``) and the constants they read in ``KERNEL_CONSTANTS``. This module copies their source into one file, decorates every
-function with ``numba.njit(cache=True)``, and imports it. The file is named by the SHA-256 of what
+(the stepper, the drivers, the metrics) are written once, as plain numeric Python functions in
+the modules that own them; each such module lists them in ``KERNELS`` (those numba should inline
+into their callers also in ``INLINE``) and the constants they read in ``KERNEL_CONSTANTS``. This
+module copies their source into one file, decorates every function with
+``numba.njit(cache=True)``, and imports it. The file is named by the SHA-256 of what
 it contains, so a change to any kernel gives a new file and a fresh compilation, and numba's
 on-disk cache (beside the file) stays valid: numba checks only the file a cached function lives in,
 so kernels spread over several files could run stale code after an edit of a callee.
@@ -113,4 +114,3 @@ def kernels() -> ModuleType:
     sys.modules[name] = module  # numba's cache locates the module by name
     spec.loader.exec_module(module)  # type: ignore[union-attr]
     return module
-

@@ -68,7 +68,7 @@ KERNEL_CONSTANTS = (
 # ruff: noqa: F821
 
 
-def loop_rhs(t, x, k, ix, P, dx, aux, want):  # noqa: ANN001, ANN201
+def loop_rhs(t, x, k, ix, P, dx, aux, want):
     """x' of the closed loop at (t, x) in segment k; its signals into aux (wheel voltages and F'
     only if ``want``).
 
@@ -85,7 +85,7 @@ def loop_rhs(t, x, k, ix, P, dx, aux, want):  # noqa: ANN001, ANN201
         loop_body(t, x, k, ix, P, dx, aux, want, nc, r)
 
 
-def loop_body(t, x, k, ix, P, dx, aux, want, nc, r):  # noqa: ANN001, ANN201
+def loop_body(t, x, k, ix, P, dx, aux, want, nc, r):
     """:func:`loop_rhs` for nc channels of r observer states."""
     measq = ix[H_MEASQ]
     plant = ix[H_PLANT]
@@ -134,7 +134,7 @@ def loop_body(t, x, k, ix, P, dx, aux, want, nc, r):  # noqa: ANN001, ANN201
         )
 
 
-def held_rhs(t, x, k, ix, P, dx, aux, uh):  # noqa: ANN001, ANN201
+def held_rhs(t, x, k, ix, P, dx, aux, uh):
     """x' of the plant alone, x = [q, q'], its input uh held (wheel voltages, or a channel's
     force); F and tau_plant into aux."""
     nc = ix[H_NC]
@@ -153,7 +153,7 @@ def held_rhs(t, x, k, ix, P, dx, aux, uh):  # noqa: ANN001, ANN201
         aux[A_ACC * nc + j] = acc
 
 
-def system_rhs(sysk, t, x, k, ix, P, dx, aux, want, uh):  # noqa: ANN001, ANN201
+def system_rhs(sysk, t, x, k, ix, P, dx, aux, want, uh):
     """The right-hand side the stepper integrates: the loop, or the plant with held input."""
     if sysk == SYS_LOOP:
         loop_rhs(t, x, k, ix, P, dx, aux, want)
@@ -164,7 +164,7 @@ def system_rhs(sysk, t, x, k, ix, P, dx, aux, want, uh):  # noqa: ANN001, ANN201
 # --- metrics ------------------------------------------------------------------------------------
 
 
-def err_at(th, which, j, t0, h, y, G, deg, ix, P, k, MW):  # noqa: ANN001, ANN201
+def err_at(th, which, j, t0, h, y, G, deg, ix, P, k, MW):
     """e_j (which = 0) or e_j' (which = 1) at th inside the step, from the dense output."""
     nc = ix[H_NC]
     reference_eval(P, ix[H_O_REF], k, nc, t0 + th * h, MW[MW_AUX], 0, nc, 2 * nc)
@@ -173,7 +173,7 @@ def err_at(th, which, j, t0, h, y, G, deg, ix, P, k, MW):  # noqa: ANN001, ANN20
     return dense_value(G, y, th, nc + j, deg) - MW[MW_AUX, nc + j]
 
 
-def root_in(a, b, ga, gb, which, j, t0, h, y, G, deg, ix, P, k, MW):  # noqa: ANN001, ANN201
+def root_in(a, b, ga, gb, which, j, t0, h, y, G, deg, ix, P, k, MW):
     """A sign change of e_j or e_j' in [a, b] (Illinois regula falsi)."""
     side = 0
     for _ in range(100):
@@ -198,7 +198,7 @@ def root_in(a, b, ga, gb, which, j, t0, h, y, G, deg, ix, P, k, MW):  # noqa: AN
     return 0.5 * (a + b)
 
 
-def wheel_voltage(th, i, t0, h, y, G, deg, ix, P, k, MW, n):  # noqa: ANN001, ANN201
+def wheel_voltage(th, i, t0, h, y, G, deg, ix, P, k, MW, n):
     """u_i at th inside the step (the loop evaluated on the dense output)."""
     for m in range(n):
         MW[MW_X, m] = dense_value(G, y, th, m, deg)
@@ -206,7 +206,7 @@ def wheel_voltage(th, i, t0, h, y, G, deg, ix, P, k, MW, n):  # noqa: ANN001, AN
     return MW[MW_AUX, NAUX * ix[H_NC] + i]
 
 
-def golden_peak(i, sg, t0, h, y, G, deg, ix, P, k, MW, n):  # noqa: ANN001, ANN201
+def golden_peak(i, sg, t0, h, y, G, deg, ix, P, k, MW, n):
     """max over the step of sg * u_i by golden-section search."""
     lo = 0.0
     hi = 1.0
@@ -228,7 +228,7 @@ def golden_peak(i, sg, t0, h, y, G, deg, ix, P, k, MW, n):  # noqa: ANN001, ANN2
     return max(fc, fd)
 
 
-def peak_voltage_step(t0, h, y, G, deg, ix, P, k, met, MW, n):  # noqa: ANN001, ANN201
+def peak_voltage_step(t0, h, y, G, deg, ix, P, k, met, MW, n):
     """Raise the running peak |u| by the largest wheel voltage inside the step."""
     nc = ix[H_NC]
     running = met[3 * nc]
@@ -265,7 +265,7 @@ def peak_voltage_step(t0, h, y, G, deg, ix, P, k, met, MW, n):  # noqa: ANN001, 
     met[3 * nc] = max(running, best)
 
 
-def error_step(t0, h, y, G, deg, ix, P, k, met, MW):  # noqa: ANN001, ANN201
+def error_step(t0, h, y, G, deg, ix, P, k, met, MW):
     """Add int |e|, int e^2 and max |e| of one accepted step (MW rows EV/ED hold e, e' at the
     ends in rows 0 and 5; the Gauss nodes are filled here)."""
     nc = ix[H_NC]
@@ -323,7 +323,7 @@ def error_step(t0, h, y, G, deg, ix, P, k, met, MW):  # noqa: ANN001, ANN201
         met[2 * nc + j] = max(met[2 * nc + j], mx)
 
 
-def metrics_point(row, ix, aux, met, MW):  # noqa: ANN001, ANN201
+def metrics_point(row, ix, aux, met, MW):
     """Store e, e' (and u) of a step end from aux into MW row ``row`` (0: start, 1: end)."""
     nc = ix[H_NC]
     for j in range(nc):
@@ -340,7 +340,7 @@ def metrics_point(row, ix, aux, met, MW):  # noqa: ANN001, ANN201
 # --- the segment integrator and the drivers -----------------------------------------------------
 
 
-def integrate_segment(  # noqa: ANN201
+def integrate_segment(
     a, b, h0, k, ix, P, TI, TB, tol, sysk, uh, W, K, G, aux, tgrid, g, g_end, X, want_met, met,
     MW, info,
 ):  # fmt: skip
@@ -423,9 +423,13 @@ def integrate_segment(  # noqa: ANN201
         if want_met or (g < g_end and tgrid[g] <= t_new):
             info[I_NFEV] += dense_coefficients(t, h, k, ix, P, W, K, G, TI, TB, aux, sysk, uh, n)
             while g < g_end and tgrid[g] <= t_new:
-                th = (tgrid[g] - t) / h
-                for i in range(n):
-                    X[g, i] = dense_value(G, W[W_Y], th, i, deg)
+                if tgrid[g] == t_new:  # the step's end is its solution, not the interpolant's
+                    for i in range(n):
+                        X[g, i] = W[W_YNEW, i]
+                else:
+                    th = (tgrid[g] - t) / h
+                    for i in range(n):
+                        X[g, i] = dense_value(G, W[W_Y], th, i, deg)
                 g += 1
             if want_met:
                 # aux still holds the outputs at t_new (the FSAL evaluation asked for them).
@@ -448,7 +452,7 @@ def integrate_segment(  # noqa: ANN201
     return g
 
 
-def scratch(n, nc, TI):  # noqa: ANN001, ANN201
+def scratch(n, nc, TI):
     """Work arrays of a run: W, K, G, aux, MW."""
     naux = NAUX * nc + 3
     W = np.zeros((W_ROWS, n))
@@ -459,7 +463,7 @@ def scratch(n, nc, TI):  # noqa: ANN001, ANN201
     return W, K, G, aux, MW
 
 
-def continuous_run(x0, edges, ix, P, TI, TB, tol, tgrid, goff, X, want_met, met, info):  # noqa: ANN001, ANN201
+def continuous_run(x0, edges, ix, P, TI, TB, tol, tgrid, goff, X, want_met, met, info):
     """The loop from x0 over [0, T], restarted at every breakpoint; x0 ends as the final state."""
     n = x0.shape[0]
     nc = ix[H_NC]
@@ -482,7 +486,7 @@ def continuous_run(x0, edges, ix, P, TI, TB, tol, tgrid, goff, X, want_met, met,
         x0[i] = W[W_Y, i]
 
 
-def continuous_batch(X0, edges, IX, PP, TI, TB, tol, MET, INFO):  # noqa: ANN001, ANN201
+def continuous_batch(X0, edges, IX, PP, TI, TB, tol, MET, INFO):
     """:func:`continuous_run` for metrics only, many loops: run r from X0[r] with IX[r], PP[r]."""
     tgrid = np.zeros(0)
     goff = np.zeros(edges.shape[0], dtype=np.int64)
@@ -492,7 +496,7 @@ def continuous_batch(X0, edges, IX, PP, TI, TB, tol, MET, INFO):  # noqa: ANN001
                        INFO[r])  # fmt: skip
 
 
-def outputs(tgrid, goff, X, ix, P, OUT, U):  # noqa: ANN001, ANN201
+def outputs(tgrid, goff, X, ix, P, OUT, U):
     """Every signal at every grid point with the formulas of its segment: OUT[b, g, j] is block b
     of :data:`AUX` for channel j, U[g] the wheel voltages."""
     n = X.shape[1]
@@ -512,7 +516,7 @@ def outputs(tgrid, goff, X, ix, P, OUT, U):  # noqa: ANN001, ANN201
                 U[g, i] = aux[NAUX * nc + i]
 
 
-def grid(edges, dt, tgrid, goff):  # noqa: ANN001, ANN201
+def grid(edges, dt, tgrid, goff):
     """Per segment numpy.linspace(a, b, m + 1), m = ceil((b - a)/dt - 1e-9), with linspace's own
     arithmetic (i step + a, last point b); call with an empty tgrid to get the size in goff[-1]."""
     g = 0
@@ -545,7 +549,7 @@ SAMP_DF = 9
 SAMP_SIZE = 10
 
 
-def segment_of(edges, t):  # noqa: ANN001, ANN201
+def segment_of(edges, t):
     """The segment whose formulas hold just after t (a right limit at a breakpoint)."""
     k = 0
     last = edges.shape[0] - 2
@@ -554,7 +558,7 @@ def segment_of(edges, t):  # noqa: ANN001, ANN201
     return k
 
 
-def sample_command(k, x, z, xf, ix, P, NQ, NV, usent, tau_prev, aux, rec, ua):  # noqa: ANN001, ANN201
+def sample_command(k, x, z, xf, ix, P, NQ, NV, usent, tau_prev, aux, rec, ua):
     """Sample k: measure, estimate, command; returns what the observer is told into aux's
     tau_observer block, the command into usent[k] and the acting input into ua."""
     nc = ix[H_NC]
@@ -625,7 +629,7 @@ def sample_command(k, x, z, xf, ix, P, NQ, NV, usent, tau_prev, aux, rec, ua):  
     return known
 
 
-def sampled_actuate(k, ix, P, usent, ucmd, sat, rec, aux, ua, known):  # noqa: ANN001, ANN201
+def sampled_actuate(k, ix, P, usent, ucmd, sat, rec, aux, ua, known):
     """Sample k's command to the wheels: clip, hold for the delay, what the observer is told."""
     nc = ix[H_NC]
     d = ix[H_DELAY]
@@ -669,7 +673,7 @@ def sampled_actuate(k, ix, P, usent, ucmd, sat, rec, aux, ua, known):  # noqa: A
 
 
 def sample_update(k, x, z, xf, edges, ix, P, NQ, NV, usent, tau_prev, aux, REC, UAPP, UCMD,
-                  SAT, ZS, ua, work):  # fmt: skip  # noqa: ANN001, ANN201
+                  SAT, ZS, ua, work):  # fmt: skip
     """Everything of sample k but the interval after it: reference, measurement, estimate,
     command, hold; the records of sample k; the observer's update z <- z[k + 1]; the held input
     into ua. Returns the segment of t_k."""
@@ -705,7 +709,7 @@ def sample_update(k, x, z, xf, edges, ix, P, NQ, NV, usent, tau_prev, aux, REC, 
     return seg
 
 
-def sampled_run(x0, z0, xf0, edges, ix, P, TI, TB, tol, NQ, NV, REC, UAPP, UCMD, SAT, ZS, info):  # noqa: ANN001, ANN201
+def sampled_run(x0, z0, xf0, edges, ix, P, TI, TB, tol, NQ, NV, REC, UAPP, UCMD, SAT, ZS, info):
     """The sampled-data loop over its N + 1 samples: :func:`sample_update`, then the plant with
     its input held over the interval (split at the disturbance's breakpoints inside it)."""
     nc = ix[H_NC]
@@ -751,6 +755,7 @@ def sampled_run(x0, z0, xf0, edges, ix, P, TI, TB, tol, NQ, NV, REC, UAPP, UCMD,
             h = info[I_HNEXT]
             a = b
     return N
+
 
 KERNELS = (
     loop_rhs, loop_body, held_rhs, system_rhs, err_at, root_in, wheel_voltage, golden_peak,

@@ -15,12 +15,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import layout as L
-from ..controllers import NPD
 from ..errors import ParameterError
 from ..model import coriolis_matrix, input_matrix, input_matrix_inv
+from ..model import plant_block as plant_block_of
 from ..models.block_kernels import ACT_SIZE, obs_stride
-from ..models.omr_kernels import OMR_SIZE
-from ..models.signals_kernels import DIST_ROW, REF_ROW
+from ..models.signals_kernels import DIST_ROW, REF_ROW, reference_eval
 from ..params import CHANNELS, RobotParams
 from .spec import Loop
 
@@ -43,9 +42,10 @@ class Packed:
     noise_q: Array | None = None
     noise_v: Array | None = None
     discrete_observers: tuple = ()
+    tabulated: bool = True
 
 
-def affine_in_angle(fn, p: RobotParams) -> Array:  # noqa: ANN001
+def affine_in_angle(fn, p: RobotParams) -> Array:
     """[Mc, Ms, M0] with fn(p, theta) = cos(theta) Mc + sin(theta) Ms + M0 (B and B^-1 of
     :mod:`omr_freq.model` are affine in (cos theta, sin theta, 1))."""
     f0, fpi, fhalf = fn(p, 0.0), fn(p, math.pi), fn(p, math.pi / 2)
@@ -83,8 +83,17 @@ def signals_of(loop: Loop) -> tuple:
     return (d,)
 
 
+def table_values(rows: Array, t: float) -> list[Array]:
+    """(qd, qd', qd'') at t of table rows (n_ch, REF_ROW), by the kernel's own (plain) function."""
+    nc = rows.shape[0]
+    out = np.zeros(3 * nc)
+    reference_eval(np.ascontiguousarray(rows).ravel(), 0, 0, nc, float(t), out, 0, nc, 2 * nc)
+    return [out[:nc], out[nc : 2 * nc], out[2 * nc :]]
+
+
 def reference_table(reference: object, edges: Array, nc: int) -> Array:
-    """Per segment and channel [a, b, t_k, c, s, w]: qd = a + b (t - t_k) + c cos wt + s sin wt.
+    """Per segment and channel the rows [a, b, t_k, c, s, w, a2, a3] of
+    :mod:`omr_freq.models.signals_kernels`.
 
     A reference that can tabulate itself (``reference.table(edges)``) does so; any other must be
     affine in each piece and is read off by evaluating it. Either way the table is checked
@@ -106,20 +115,14 @@ def reference_table(reference: object, edges: Array, nc: int) -> Array:
         tp = 0.5 * (a + b)
         for t in (a, tp, b):
             want = [np.asarray(v, dtype=float) for v in reference(t, tp)]
-            c, s, w = tab[k, :, 3], tab[k, :, 4], tab[k, :, 5]
-            cw, sw = np.cos(w * t), np.sin(w * t)
-            got = [
-                tab[k, :, 0] + tab[k, :, 1] * (t - tab[k, :, 2]) + c * cw + s * sw,
-                tab[k, :, 1] + w * (s * cw - c * sw),
-                -w * w * (c * cw + s * sw),
-            ]
+            got = table_values(tab[k], t)
             for name, g, v in zip(("qd", "qd_dot", "qd_ddot"), got, want, strict=True):
                 if not np.allclose(g, v, rtol=1e-12, atol=1e-12):
                     raise ParameterError(
                         f"the compiled loop cannot represent `reference` "
                         f"{type(reference).__name__}: {name} at t = {t:g} s is {v.tolist()}, "
                         f"its per-piece affine/sinusoidal table gives {g.tolist()}; use "
-                        "backend='scipy' for this reference"
+                        "backend='scipy' for this reference (continuous loops)"
                     )
     return tab
 
@@ -158,7 +161,8 @@ def disturbance_table(signals: tuple, edges: Array) -> tuple[Array, Array]:
                 raise ParameterError(
                     f"the compiled loop cannot represent disturbance {type(sig).__name__} of "
                     f"channel {j}: it must be Sine, Ramp or constant between its breakpoints "
-                    "(Step, HeldGaussian); use backend='scipy' for this disturbance"
+                    "(Step, HeldGaussian); use backend='scipy' for this disturbance (continuous "
+                    "loops)"
                 )
     return dsm, dpc
 
@@ -167,20 +171,14 @@ def disturbance_table(signals: tuple, edges: Array) -> tuple[Array, Array]:
 
 
 def plant_block(loop: Loop) -> Array:
-    """The robot's M, C0, C1, B parts, p2 and friction, or a channel's [M_j, C_jj]."""
+    """The robot's block (:func:`omr_freq.models.omr_kernels.omr_plant_block`), or a channel's
+    [M_j, C_jj]."""
     p = loop.true_plant
-    c0 = coriolis_matrix(p, 0.0)
     if not loop.is_robot:
         j = CHANNELS.index(loop.channels[0])
-        return np.array([p.M_diag[j], c0[j, j]])
+        return np.array([p.M_diag[j], coriolis_matrix(p, 0.0)[j, j]])
     fr = loop.friction
-    block = np.concatenate([
-        p.M_diag, c0.ravel(), (coriolis_matrix(p, 1.0) - c0).ravel(),
-        affine_in_angle(input_matrix, p).ravel(), [p.p2], fr.coulomb_n, fr.viscous_n_s_m,
-        [fr.v_eps_m_s],
-    ])  # fmt: skip
-    assert block.size == OMR_SIZE
-    return block
+    return plant_block_of(p, fr.coulomb_n, fr.viscous_n_s_m, fr.v_eps_m_s)
 
 
 def _estimate_maps(obs: object, r: int, j: int) -> tuple[Array, Array]:
@@ -221,18 +219,14 @@ def observer_block(loop: Loop) -> Array:
 
 
 def controller_block(ctrl: object) -> tuple[Array, int, int]:
-    """([p0n, p1n, d0n, d1n, alpha_p, alpha_d, ln beta_p, ln beta_d], kind, shared)."""
-    if isinstance(ctrl, NPD):
-        v = np.array([ctrl.p0n, ctrl.p1n, ctrl.d0n, ctrl.d1n, ctrl.alpha_p, ctrl.alpha_d,
-                      math.log(ctrl.beta_p), math.log(ctrl.beta_d)])  # fmt: skip
-        shared = int(v[4] == v[5] and v[6] == v[7])
-        return v, L.CTRL_NPD, shared
-    return np.array([ctrl.Kp, 0.0, ctrl.Kd, 0.0, 0.0, 0.0, 0.0, 0.0]), L.CTRL_LPD, 0
+    """The controller's block, kind and shared flag (:attr:`omr_freq.controllers.NPD.block`)."""
+    return ctrl.block
 
 
 def _theta_free(bp: Array, bc: Array) -> tuple[Array, bool]:
     """B_1(theta) C(theta) for cos/sin/constant parts: its constant part and whether the product
-    is free of theta (to rounding). The product is P0 + cos P1 + sin P2 + cos 2th P3 + sin 2th P4."""
+    is free of theta (to rounding): the product is P0 + cos P1 + sin P2 + cos 2th P3 + sin 2th P4.
+    """
     pr = np.einsum("aij,qjk->aqik", bp, bc)  # part a of B_1 times part q of C
     const = pr[2, 2] + 0.5 * (pr[0, 0] + pr[1, 1])
     varying = np.stack([pr[0, 2] + pr[2, 0], pr[1, 2] + pr[2, 1], pr[0, 0] - pr[1, 1],
@@ -273,7 +267,7 @@ def actuation_block(loop: Loop) -> tuple[Array, int]:
 # --- the whole loop -------------------------------------------------------------------------------
 
 
-def build_header(loop: Loop, nseg: int, r: int, blocks: dict[str, Array], flags: dict[str, int]):  # noqa: ANN202
+def build_header(loop: Loop, nseg: int, r: int, blocks: dict[str, Array], flags: dict[str, int]):
     ix = np.zeros(L.H_SIZE, dtype=np.int64)
     obs = loop.observer
     ix[L.H_NC] = len(loop.channels)
@@ -299,25 +293,52 @@ def build_header(loop: Loop, nseg: int, r: int, blocks: dict[str, Array], flags:
     return ix, np.concatenate(parts)
 
 
-def pack(loop: Loop) -> Packed:
-    """The loop as kernel arrays (continuous or sampled)."""
+def pack(loop: Loop, tabulate: bool = True) -> Packed:
+    """The loop as kernel arrays (continuous or sampled).
+
+    ``tabulate=False`` leaves the reference and disturbance tables at zero, for a caller that
+    writes the signals' values into them time by time (:func:`write_signals`).
+    """
     if loop.sampling is not None:
         from .sampled_pack import pack_sampled  # the discrete observer bank and the sensors
 
         return pack_sampled(loop)
     edges = edges_of(loop)
     nc = len(loop.channels)
-    dsm, dpc = disturbance_table(signals_of(loop), edges)
+    if tabulate:
+        dsm, dpc = disturbance_table(signals_of(loop), edges)
+        ref = reference_table(loop.reference, edges, nc)
+    else:
+        dsm, dpc = np.zeros((nc, DIST_ROW)), np.zeros((edges.size - 1, nc))
+        ref = np.zeros((edges.size - 1, nc, REF_ROW))
     ctrl, kind, shared = controller_block(loop.controller)
     act, mode = actuation_block(loop) if loop.is_robot else (np.zeros(ACT_SIZE), L.ACT_EXACT)
     blocks = {
-        "REF": reference_table(loop.reference, edges, nc), "DIST": np.concatenate([dsm.ravel(),
-        dpc.ravel()]), "PLANT": plant_block(loop), "OBS": observer_block(loop), "CTRL": ctrl,
-        "ACT": act,
+        "REF": ref, "DIST": np.concatenate([dsm.ravel(), dpc.ravel()]),
+        "PLANT": plant_block(loop), "OBS": observer_block(loop), "CTRL": ctrl, "ACT": act,
     }  # fmt: skip
     flags = {"H_MODE": L.MODE_CONTINUOUS, "H_CTRL": kind, "H_SHARED": shared, "H_ACT": mode}
     ix, P = build_header(loop, edges.size - 1, loop.observer.order, blocks, flags)
     obs = loop.observer
     q0, qd0 = np.asarray(loop.q0), np.asarray(loop.q_dot0)
     z0 = obs.initial_state(q0 if obs.measured_label == "q" else qd0)
-    return Packed(ix=ix, P=P, edges=edges, x0=np.concatenate([q0, qd0, z0]))
+    return Packed(ix=ix, P=P, edges=edges, x0=np.concatenate([q0, qd0, z0]), tabulated=tabulate)
+
+
+def write_signals(loop: Loop, pk: Packed, k: int, t: float, tp: float) -> None:
+    """Write the reference's and the disturbance's values at t (piece of ``tp``) into segment k
+    of ``pk.P`` as table rows exact at t: [qd, qd', t, 0, 0, 0, qd''/2, 0] and a smooth part
+    d(t) - d'(t) t + d'(t) t (for signals given as plain functions)."""
+    nc = len(loop.channels)
+    o = int(pk.ix[L.H_O_REF]) + k * nc * REF_ROW
+    qd, qdd, qddd = (np.broadcast_to(np.asarray(v, dtype=float), (nc,)) for v in
+                     loop.reference(t, tp))  # fmt: skip
+    rows = pk.P[o : o + nc * REF_ROW].reshape(nc, REF_ROW)
+    rows[:] = 0.0
+    rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 6] = qd, qdd, t, 0.5 * qddd
+    od = int(pk.ix[L.H_O_DIST])
+    for j, sig in enumerate(signals_of(loop)):
+        if sig is None:
+            continue
+        d, dd = float(sig(t, tp)), float(sig.derivative(t, tp))
+        pk.P[od + j * DIST_ROW : od + (j + 1) * DIST_ROW] = (d - dd * t, dd, 0.0, 0.0, 0.0)

@@ -59,7 +59,9 @@ class SimulationResult:
     F_hat
         The observer's estimate F^.
     tau
-        Commanded generalized force (N, N, N m).
+        Generalized force (N, N, N m): continuous runs the force applied to the robot (the
+        commanded one, unless the wheel voltages were clipped); sampled runs the commanded one,
+        before saturation.
     u
         Wheel voltages in V ``(N, 3)`` (the applied ones for a sampled run), or None (channel).
     Kp, Kd
@@ -78,6 +80,9 @@ class SimulationResult:
         the observer was told, the commanded (unclipped) voltages and where they were clipped.
     discrete_observers
         Sampled runs: the discrete observer of each channel.
+    stability
+        Sampled runs: the linearized loop's check
+        (:class:`omr_freq.sampled.LoopStability`), when it was made.
     """
 
     t: Array
@@ -112,6 +117,7 @@ class SimulationResult:
     u_commanded: Array | None = field(default=None, repr=False)
     saturated: NDArray[np.bool_] | None = field(default=None, repr=False)
     discrete_observers: tuple = field(default=(), repr=False)
+    stability: Any = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         n, nc = self.t.shape[0], len(self.channels)
@@ -158,6 +164,61 @@ class SimulationResult:
     def is_robot(self) -> bool:
         """True for the three-channel robot."""
         return len(self.channels) == 3
+
+    @property
+    def stable(self) -> bool | None:
+        """Sampled runs: whether the linearized loop was stable (None if it was not checked)."""
+        return None if self.stability is None else bool(self.stability.stable)
+
+    @property
+    def Ts(self) -> float | None:
+        """Sample time in s (None for a continuous run)."""
+        return None if not self.is_sampled else self.loop.sampling.Ts
+
+    @property
+    def design(self) -> str | None:
+        """The discrete observer design of a sampled run."""
+        return None if not self.is_sampled else self.loop.sampling.design
+
+    @property
+    def sensors(self) -> Any:
+        """The sensors of a sampled run."""
+        return None if not self.is_sampled else self.loop.sampling.sensors
+
+    @property
+    def seed(self) -> int | None:
+        """The noise seed of a sampled run."""
+        return None if not self.is_sampled else self.loop.sampling.seed
+
+    @property
+    def delay_samples(self) -> int:
+        """Transport delay in samples."""
+        return 0 if self.loop is None else self.loop.actuators.delay_samples
+
+    @property
+    def actuators(self) -> Any:
+        """The actuators (saturation, delay, what the observer is told)."""
+        return None if self.loop is None else self.loop.actuators
+
+    @property
+    def friction(self) -> Any:
+        """The wheel friction."""
+        return None if self.loop is None else self.loop.friction
+
+    @property
+    def plant(self) -> Any:
+        """The simulated robot's parameters."""
+        return None if self.loop is None else self.loop.true_plant
+
+    @property
+    def pd_on(self) -> str:
+        """What the PD acted on: ``"measured"`` or ``"estimated"``."""
+        return "measured" if self.loop is None else self.loop.pd_on
+
+    @property
+    def n_samples(self) -> int:
+        """Control intervals N of a sampled run (the arrays hold N + 1 samples)."""
+        return self.t.size - 1
 
     @property
     def duration(self) -> float:

@@ -7,22 +7,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import layout as L
-from ..discrete import discrete_observer
-from ..errors import ParameterError
+from ..discrete import check_pd_on, discrete_observer, estimate_maps
 from ..lti import observer_ss
 from ..models.block_kernels import ACT_SIZE, obs_stride
 from ..symbolic import derive
 from .loop_kernels import SAMP_SIZE
 from .pack import (
     Packed,
-    build_header,
-    signals_of,
     actuation_block,
+    build_header,
     controller_block,
     disturbance_table,
     edges_of,
     plant_block,
     reference_table,
+    signals_of,
 )
 from .spec import Loop
 
@@ -60,15 +59,20 @@ def _initial_discrete_state(loop: Loop, parts: tuple, y0: Array) -> Array:
 
 
 def _bank_block(loop: Loop, parts: tuple) -> tuple[Array, int]:
-    """The discrete observers in the observer block's layout (no estimate maps), and their order."""
+    """The discrete observers in the observer block's layout, and their order; with the PD on
+    the estimates, TESO's q^ and q'^ as affine maps of its state and y[k]
+    (:func:`omr_freq.discrete.estimate_maps`)."""
     rd = int(np.asarray(parts[0].sys.A).shape[0])
     out = []
     for j, part in enumerate(parts):
         A, B, C, D = (np.asarray(m, dtype=float) for m in (part.sys.A, part.sys.B, part.sys.C,
                                                           part.sys.D))  # fmt: skip
+        est = np.zeros(2 * (rd + 1))
+        if loop.pd_on == "estimated":
+            E, E_y = estimate_maps((part,), loop.sampling.design)
+            est = np.concatenate([E[0, 0], [E_y[0, 0]], E[1, 0], [E_y[1, 0]]])
         out.append(np.concatenate([
-            A.ravel(), B[:, 0], B[:, 1], C[0], [D[0, 0], D[0, 1], loop.observer.M[j]],
-            np.zeros(2 * (rd + 1)),
+            A.ravel(), B[:, 0], B[:, 1], C[0], [D[0, 0], D[0, 1], loop.observer.M[j]], est,
         ]))  # fmt: skip
         assert out[-1].size == obs_stride(rd)
     return np.concatenate(out), rd
@@ -77,12 +81,8 @@ def _bank_block(loop: Loop, parts: tuple) -> tuple[Array, int]:
 def pack_sampled(loop: Loop) -> Packed:
     """The sampled-data loop as kernel arrays, with its noise and initial discrete states."""
     s = loop.sampling
-    if loop.pd_on == "estimated":
-        raise ParameterError(
-            "`pd_on` = 'estimated' runs in the continuous loop; the sampled loop's discrete "
-            "observers do not expose their estimates yet"
-        )
     obs = loop.observer
+    check_pd_on(loop.pd_on, obs.name, s.design)
     nc = len(obs.channels)
     N = loop.n_samples
     edges = edges_of(loop)

@@ -25,9 +25,27 @@ from numpy.typing import NDArray
 from .. import layout as L
 from ..errors import ParameterError, SimulationError, check_choice
 from .codegen import kernels
-from .loop_kernels import AUX, NREC, R_E, R_F, R_FH, R_FL, R_KD, R_KP, R_Q, R_QD, R_QDD
-from .loop_kernels import R_QDDD, R_QM, R_TAU, R_TAUO, R_V, R_VM, R_Y
-from .pack import Packed, pack
+from .loop_kernels import (
+    AUX,
+    NREC,
+    R_E,
+    R_F,
+    R_FH,
+    R_FL,
+    R_KD,
+    R_KP,
+    R_Q,
+    R_QD,
+    R_QDD,
+    R_QDDD,
+    R_QM,
+    R_TAU,
+    R_TAUO,
+    R_V,
+    R_VM,
+    R_Y,
+)
+from .pack import Packed, pack, write_signals
 from .result import SimulationResult
 from .spec import BACKENDS, Loop, SolveOptions
 from .stepper import I_NFEV, I_SIZE, I_STATUS, I_T
@@ -74,7 +92,10 @@ def _continuous_result(
     nc = len(loop.channels)
     out = np.empty((len(AUX), tgrid.size, nc))
     U = np.zeros((tgrid.size, 3))
-    kernels().outputs(tgrid, goff, X, pk.ix, pk.P, out, U)
+    if pk.tabulated:
+        kernels().outputs(tgrid, goff, X, pk.ix, pk.P, out, U)
+    else:
+        _signal_outputs(loop, pk, tgrid, goff, X, out, U)
     if not (np.all(np.isfinite(out)) and np.all(np.isfinite(X))):
         bad = int(np.argmax(~np.all(np.isfinite(X), axis=1)))
         raise SimulationError("a signal of the run is not finite", float(tgrid[bad]))
@@ -83,7 +104,7 @@ def _continuous_result(
         t=tgrid, channels=loop.channels, q=np.ascontiguousarray(X[:, :nc]),
         q_dot=np.ascontiguousarray(X[:, nc : 2 * nc]), q_ddot=sig["q_ddot"], qd=sig["qd"],
         qd_dot=sig["qd_dot"], qd_ddot=sig["qd_ddot"], e=sig["e"], e_dot=sig["e_dot"],
-        F=sig["F"], F_dot=sig["F_dot"], F_hat=sig["F_hat"], tau=sig["tau"],
+        F=sig["F"], F_dot=sig["F_dot"], F_hat=sig["F_hat"], tau=sig["tau_plant"],
         u=U if loop.is_robot else None, Kp=sig["Kp"], Kd=sig["Kd"],
         z=np.ascontiguousarray(X[:, 2 * nc :]), loop=loop, options=options, backend=backend,
         breakpoints=tuple(float(b) for b in pk.edges[1:-1]), label=loop.label,
@@ -115,6 +136,7 @@ def _scipy_continuous(loop: Loop, options: SolveOptions, pk: Packed) -> Simulati
     n = pk.x0.size
     aux = np.zeros(len(AUX) * len(loop.channels) + 3)
     count = [0]
+    python_signals = not pk.tabulated
 
     def rhs(t: float, x: Array, seg: int) -> Array:
         count[0] += 1
@@ -122,6 +144,8 @@ def _scipy_continuous(loop: Loop, options: SolveOptions, pk: Packed) -> Simulati
             raise status_error(L.S_BUDGET, t, options)
         if not np.abs(x).max() < options.state_bound:
             raise status_error(L.S_DIVERGED, t, options)
+        if python_signals:
+            write_signals(loop, pk, seg, t, 0.5 * (pk.edges[seg] + pk.edges[seg + 1]))
         dx = np.empty(n)
         k.loop_rhs(t, np.ascontiguousarray(x), seg, pk.ix, pk.P, dx, aux, False)
         return dx
@@ -135,11 +159,28 @@ def _scipy_continuous(loop: Loop, options: SolveOptions, pk: Packed) -> Simulati
             rtol=options.rtol, atol=options.atol_for(False), args=(seg,),
         )  # fmt: skip
         if sol.status != 0 or sol.y.shape[1] != grid.size:
-            raise SimulationError(f"solve_ivp ({options.method}) failed: {sol.message}",
-                                  float(sol.t[-1]) if sol.t.size else float(pk.edges[seg]))  # fmt: skip
+            t_fail = float(sol.t[-1]) if sol.t.size else float(pk.edges[seg])
+            raise SimulationError(f"solve_ivp ({options.method}) failed: {sol.message}", t_fail)
         X[goff[seg] : goff[seg + 1]] = sol.y.T
         x = sol.y[:, -1].copy()
     return _continuous_result(loop, options, "scipy", pk, tgrid, goff, X, count[0])
+
+
+def _signal_outputs(loop: Loop, pk: Packed, tgrid: Array, goff: Array, X: Array, out: Array,
+                    U: Array) -> None:  # fmt: skip
+    """:func:`~omr_freq.sim.loop_kernels.outputs` for signals given as plain functions: the
+    loop evaluated point by point with the signals' values written into the tables."""
+    k = kernels()
+    nc = len(loop.channels)
+    aux = np.zeros(len(AUX) * nc + 3)
+    dx = np.empty(X.shape[1])
+    for seg in range(goff.size - 1):
+        tp = 0.5 * (pk.edges[seg] + pk.edges[seg + 1])
+        for g in range(goff[seg], goff[seg + 1]):
+            write_signals(loop, pk, seg, float(tgrid[g]), tp)
+            k.loop_rhs(float(tgrid[g]), X[g].copy(), seg, pk.ix, pk.P, dx, aux, True)
+            out[:, g, :] = aux[: len(AUX) * nc].reshape(len(AUX), nc)
+            U[g] = aux[len(AUX) * nc :]
 
 
 def _control_continuous(loop: Loop, options: SolveOptions, pk: Packed) -> SimulationResult:
@@ -193,7 +234,9 @@ def _sampled_result(
     for name, a in rec.items():
         if not np.all(np.isfinite(a)):
             bad = int(np.argmax(~np.all(np.isfinite(a), axis=1)))
-            raise SimulationError(f"signal `{name}` of the sampled run is not finite", float(t[bad]))
+            raise SimulationError(
+                f"signal `{name}` of the sampled run is not finite", float(t[bad])
+            )
     return SimulationResult(
         t=t, channels=loop.channels, q=rec["q"], q_dot=rec["q_dot"], q_ddot=None, qd=rec["qd"],
         qd_dot=rec["qd_dot"], qd_ddot=rec["qd_ddot"], e=rec["e"], e_dot=None, F=rec["F"],
@@ -263,7 +306,12 @@ def solve(
             "backend='control' cannot run the sampled loop (python-control does not interconnect "
             "a continuous plant with a discrete observer); use backend='numba' or 'scipy'"
         )
-    pk = pack(loop)
+    try:
+        pk = pack(loop)
+    except ParameterError as exc:
+        if backend != "scipy" or loop.sampling is not None or "cannot represent" not in str(exc):
+            raise
+        pk = pack(loop, tabulate=False)  # plain functions: their values, time by time
     if loop.sampling is not None:
         if backend == "scipy":
             from .scipy_sampled import solve_sampled_scipy
@@ -272,4 +320,3 @@ def solve(
         return _numba_sampled(loop, options, pk)
     return {"numba": _numba_continuous, "scipy": _scipy_continuous,
             "control": _control_continuous}[backend](loop, options, pk)  # fmt: skip
-

@@ -163,14 +163,27 @@ class Loop:
         if not callable(self.reference) or not hasattr(self.reference, "breakpoints"):
             raise ParameterError(
                 "`reference` must be a Reference: callable (t, piece_time) -> (qd, qd', qd'') "
-                f"with a `breakpoints` tuple, got {self.reference!r}"
+                f"with a `breakpoints` tuple, got {self.reference!r}; wrap plain functions with "
+                "FunctionReference"
             )
+        try:
+            values = self.reference(0.0, None)
+        except Exception as exc:
+            raise ParameterError(f"`reference` failed at t = 0: {exc}") from exc
+        for name, v in zip(("qd", "qd_dot", "qd_ddot"), values, strict=True):
+            if np.shape(v) != (n,):
+                raise ParameterError(
+                    f"`reference` must give {name} with shape ({n},) for a scalar t, got "
+                    f"{np.shape(v)}"
+                )
         check_choice("total", self.total, ("given", "coupled"))
         check_choice("actuation", self.actuation, ("force", "voltage"))
         check_choice("pd_on", self.pd_on, ("measured", "estimated"))
         for name, cls in (("friction", WheelFriction), ("actuators", Actuators)):
             if not isinstance(getattr(self, name), cls):
-                raise ParameterError(f"`{name}` must be a {cls.__name__}, got {getattr(self, name)!r}")
+                raise ParameterError(
+                    f"`{name}` must be a {cls.__name__}, got {getattr(self, name)!r}"
+                )
         if self.sampling is not None and not isinstance(self.sampling, Sampling):
             raise ParameterError(f"`sampling` must be a Sampling or None, got {self.sampling!r}")
         self._check_combinations(n)
@@ -219,7 +232,7 @@ class Loop:
         """Samples N of a sampled loop (N + 1 sample instants)."""
         if self.sampling is None:
             raise ParameterError("a continuous loop has no samples")
-        return int(round(self.duration / self.sampling.Ts))
+        return round(self.duration / self.sampling.Ts)
 
     def replace(self, **changes: object) -> Loop:
         """A copy with ``changes`` (validated again)."""

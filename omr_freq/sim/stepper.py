@@ -20,6 +20,9 @@ import math
 
 __all__ = ["KERNELS", "TI_FIELDS"]
 
+# The kernels below call the right-hand side of the generated module (omr_freq.sim.loop_kernels).
+# ruff: noqa: F821
+
 # Fields of the tableau's integer vector TI.
 TI_NS = 0  # stages of the step (the FSAL evaluation f(t + h, y_new) is row NS of K)
 TI_NSE = 1  # rows of K including the dense output's extra stages
@@ -67,7 +70,7 @@ KERNEL_CONSTANTS = (
 )  # fmt: skip
 
 
-def stage_state(s, h, W, K, TI, TB, n):  # noqa: ANN001, ANN201
+def stage_state(s, h, W, K, TI, TB, n):
     """W[YS] = y + h sum_m A[s, m] K[m]."""
     oa = TI[TI_OA] + s * TI[TI_NSE]
     for i in range(n):
@@ -80,7 +83,7 @@ def stage_state(s, h, W, K, TI, TB, n):  # noqa: ANN001, ANN201
                 W[W_YS, i] += a * K[m, i]
 
 
-def error_norm(h, W, K, TI, TB, rtol, atol, n):  # noqa: ANN001, ANN201
+def error_norm(h, W, K, TI, TB, rtol, atol, n):
     """The scaled error of the step just taken (scipy's norms, RK45 and DOP853 alike)."""
     ns = TI[TI_NS]
     oe = TI[TI_OE]
@@ -110,7 +113,7 @@ def error_norm(h, W, K, TI, TB, rtol, atol, n):  # noqa: ANN001, ANN201
     return abs(h) * e1 / math.sqrt((e1 + 0.01 * e2) * n)
 
 
-def dense_coefficients(t, h, k, ix, P, W, K, G, TI, TB, aux, sysk, uh, n):  # noqa: ANN001, ANN201
+def dense_coefficients(t, h, k, ix, P, W, K, G, TI, TB, aux, sysk, uh, n):
     """G[p] = h sum_s Q[s, p] K_s after an accepted step (the extra stages evaluated first).
 
     Returns the number of extra evaluations.
@@ -137,7 +140,7 @@ def dense_coefficients(t, h, k, ix, P, W, K, G, TI, TB, aux, sysk, uh, n):  # no
     return nse - ns - 1
 
 
-def dense_value(G, y, th, i, deg):  # noqa: ANN001, ANN201
+def dense_value(G, y, th, i, deg):
     """Component i of the dense output at th in [0, 1] of the step starting at y (Horner)."""
     acc = G[deg - 1, i]
     for p in range(deg - 2, -1, -1):
@@ -145,7 +148,7 @@ def dense_value(G, y, th, i, deg):  # noqa: ANN001, ANN201
     return y[i] + th * acc
 
 
-def initial_step(t, b, k, ix, P, W, K, TI, rtol, atol, aux, sysk, uh, n):  # noqa: ANN001, ANN201
+def initial_step(t, b, k, ix, P, W, K, TI, rtol, atol, aux, sysk, uh, n):
     """scipy's select_initial_step from y = W[Y] with f(t, y) = K[0] (one more evaluation)."""
     order = TI[TI_ORDER]
     d0 = 0.0
@@ -173,7 +176,7 @@ def initial_step(t, b, k, ix, P, W, K, TI, rtol, atol, aux, sysk, uh, n):  # noq
     return min(100.0 * h0, h1, b - t)
 
 
-def attempt(t, h, k, ix, P, W, K, TI, TB, aux, sysk, uh, want, n):  # noqa: ANN001, ANN201
+def attempt(t, h, k, ix, P, W, K, TI, TB, aux, sysk, uh, want, n):
     """One step of size h from W[Y] (K[0] = f(t, y)): stages, W[YNEW] and K[NS] = f(t + h, y_new)
     (with the outputs into aux if ``want``)."""
     ns = TI[TI_NS]
