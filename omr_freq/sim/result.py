@@ -313,8 +313,8 @@ class SimulationResult:
         labels = [f"q_{c}" for c in self.channels] + [f"q_dot_{c}" for c in self.channels]
         labels += [f"z{i}" for i in range(self.z.shape[1])]
         return ct.TimeResponseData(
-            self.t, np.vstack([sig[k] for k in names]), states, None, output_labels=names,
-            state_labels=labels, title=repr(self),
+            self.t, np.vstack([sig[k] for k in names]), states, None, issiso=False,
+            output_labels=names, state_labels=labels, title=repr(self),
         )  # fmt: skip
 
     def plot(self, channel: str | None = None) -> Figure:
