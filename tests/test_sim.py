@@ -22,8 +22,8 @@ from omr_freq.errors import ParameterError
 from omr_freq.observers import Observer
 from omr_freq.params import OBSERVERS, PlantModel, RobotParams
 from omr_freq.scenarios import CircleReference, scenario
-from omr_freq.sim.spec import Loop, Sampling, SolveOptions
 from omr_freq.sim.solve import solve
+from omr_freq.sim.spec import Loop, Sampling, SolveOptions
 
 TIGHT = SolveOptions(method="DOP853", rtol=1e-10, atol=1e-12, dt_output=0.01)
 # The paper's loops over their start-up transients and (square) two corners.
@@ -111,7 +111,7 @@ def test_sampled_numba_and_scipy_agree(name: str, obs: str, ctrl: str) -> None:
 
 def test_control_backend_refuses_the_sampled_loop() -> None:
     loop = _paper_loop("circle", "seso", "npd", 1.0).replace(sampling=Sampling(0.01))
-    with pytest.raises(ParameterError, match="backend='control'.*'numba' or 'scipy'"):
+    with pytest.raises(ParameterError, match=r"backend='control'.*'numba' or 'scipy'"):
         solve(loop, backend="control")
 
 
