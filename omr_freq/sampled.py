@@ -496,6 +496,13 @@ class ChannelLoopStability:
         Poles of the discrete observer alone and their largest modulus.
     damping
         The channel's C_jj q' damping used, in N s/m (N m s for theta).
+    loop_input, loop_output
+        The loop broken at the plant input (the held force the plant receives):
+        A = A_open + outer(loop_input, loop_output), with A_open the loop whose plant is driven
+        from outside, ``loop_input`` the plant's input column and ``loop_output`` the row over s
+        of the force the loop applies. The loop transfer function in the negative-feedback
+        convention is L(z) = -loop_output (zI - A_open)^-1 loop_input (see
+        :mod:`omr_freq.margins`). Empty when not computed.
     """
 
     channel: Channel
@@ -505,13 +512,15 @@ class ChannelLoopStability:
     observer_poles: C128 = field(repr=False)
     observer_spectral_radius: float
     damping: float
+    loop_input: Array = field(default_factory=lambda: np.zeros(0), repr=False)
+    loop_output: Array = field(default_factory=lambda: np.zeros(0), repr=False)
 
     def __post_init__(self) -> None:
         check_choice("channel", self.channel, CHANNELS)
         n = self.A.shape[0]
         if self.A.shape != (n, n) or self.poles.shape != (n,):
             raise ParameterError(f"`A` must be square and `poles` hold its {n} eigenvalues")
-        for name in ("A", "poles", "observer_poles"):
+        for name in ("A", "poles", "observer_poles", "loop_input", "loop_output"):
             arr = np.array(getattr(self, name))
             arr.flags.writeable = False
             object.__setattr__(self, name, arr)
@@ -593,8 +602,10 @@ def _channel_loop_matrix(
     known: bool,
     algebraic: str,
     est: tuple[Array, Array] | None,
-) -> Array:
-    """s[k+1] = A s[k] of one channel, in the order of the steps of :func:`_loop`.
+) -> tuple[Array, Array, Array]:
+    """s[k+1] = A s[k] of one channel, in the order of the steps of :func:`_loop`, as
+    (A, loop_input, loop_output): the plant rows receive outer(loop_input, loop_output), the
+    held force ``ua`` (see :class:`ChannelLoopStability`).
 
     Every signal of a sample is a row over s (a linear functional), built as the loop computes it.
     """
@@ -637,6 +648,8 @@ def _channel_loop_matrix(
     Ad, Bd = plant_zoh
     A = np.zeros((n, n))
     A[:2] = Ad @ eye[:2] + np.outer(Bd, ua)
+    b_in = np.zeros(n)
+    b_in[:2] = Bd
     A[iz : iz + no] = Ao @ Z + np.outer(Bo[:, 0], y) + np.outer(Bo[:, 1], tau_obs)
     if filt is not None:
         A[if_ : if_ + 2] = Af @ Xf + np.outer(Bf, q)
@@ -645,7 +658,7 @@ def _channel_loop_matrix(
         A[ib + 1 : ib + d] = eye[ib : ib + d - 1]
     if use_prev:
         A[n - 1] = tau_obs
-    return A
+    return A, b_in, np.asarray(ua, dtype=float)
 
 
 def sampled_loop_stability(
@@ -720,7 +733,7 @@ def sampled_loop_stability(
         if pd_on == "estimated":
             E, E_y = estimate_maps((part,), design)
             est = (E[:, 0], E_y[:, 0])
-        A = _channel_loop_matrix(
+        A, b_in, ua = _channel_loop_matrix(
             part, _damped_plant_zoh(obs.params, ch, key[1], Ts), key[0], key[2], key[3], filt, d,
             known, algebraic, est,
         )  # fmt: skip
@@ -733,6 +746,8 @@ def sampled_loop_stability(
             observer_poles=part.poles,
             observer_spectral_radius=part.spectral_radius,
             damping=key[1],
+            loop_input=b_in,
+            loop_output=ua,
         )
         out.append(done[key])
     return LoopStability(
