@@ -1,6 +1,7 @@
 """``omr-freq``: one thin subcommand per stage. Bad input exits 2 with a one-line message.
 
-Subcommands: ``claims``, ``tf``, ``bode``, ``simulate``, ``montecarlo``, ``report``.
+Subcommands: ``claims``, ``tf``, ``bode``, ``simulate``, ``montecarlo``, ``report``, ``margins``,
+``tune``, ``export-c``.
 ``main(argv) -> int`` is the entry point the tests call; ``python -m omr_freq`` and the
 ``omr-freq`` script both end here. A reader that closes the pipe early (``omr-freq ... | head``)
 ends the program quietly, as Unix tools do: no message, exit status 141 (128 + SIGPIPE).
@@ -119,6 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     fmt = t.add_mutually_exclusive_group()
     fmt.add_argument("--json", action="store_true", help="print as JSON")
     fmt.add_argument("--latex", action="store_true", help="print LaTeX")
+    _add_tf_pid(t)
 
     b = sub.add_parser("bode", help="draw the Bode comparison of Fig. 5")
     b.add_argument("--wo", type=_wo, default=5.0, help="observer bandwidth in rad/s (default 5)")
@@ -130,6 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     _add_simulate(sub)
+    _add_loop_commands(sub)
 
     mc = sub.add_parser("montecarlo", help="robustness campaign: randomized plant, every pair")
     mc.add_argument("scenario", help="a scenario name (circle and square are the trajectories)")
@@ -184,6 +187,8 @@ def _cmd_tf(args: argparse.Namespace) -> int:
 
     from .symbolic import SYMBOLS, derive, to_latex
 
+    if args.pid:
+        return _cmd_tf_pid(args)
     d = derive(args.observer)
     exprs = {
         "disturbance_tf": d.disturbance_tf_wo,
@@ -445,6 +450,410 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- the loop commands: margins, tune, export-c, tf --pid (issue 13) ------------------------
+
+
+def _robot_file(path: Path | None) -> object:
+    """The ``[robot]`` table of a TOML robot file as RobotParams (None: the paper's robot).
+
+    Keys are the names of RobotParams' fields; a key left out keeps the paper's value. (A minimal
+    reader for ``--robot`` of the loop commands; the robot files of issue 11 may replace it.)
+    """
+    import difflib
+    import tomllib
+    from dataclasses import fields
+
+    from .errors import ParameterError
+    from .params import RobotParams
+
+    if path is None:
+        return None
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ParameterError(f"`--robot`: no such file {str(path)!r}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"`--robot` {str(path)!r} is not valid TOML: {exc}") from None
+    table = data.get("robot")
+    if not isinstance(table, dict):
+        raise ParameterError(f"`--robot` {str(path)!r} needs a [robot] table of RobotParams keys")
+    names = [f.name for f in fields(RobotParams)]
+    for key, value in table.items():
+        if key not in names:
+            near = difflib.get_close_matches(key, names, n=1, cutoff=0.4)
+            hint = f"; did you mean {near[0]!r}?" if near else ""
+            hint += f" (valid keys: {', '.join(names)})"
+            raise ParameterError(f"`--robot` {str(path)!r}: unknown key {key!r}{hint}")
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ParameterError(
+                f"`--robot` {str(path)!r}: `{key}` must be a number, got {value!r}"
+            )
+    try:
+        return RobotParams(**{k: float(v) for k, v in table.items()})
+    except ParameterError as exc:
+        raise ParameterError(f"`--robot` {str(path)!r}: {exc}") from None
+
+
+def _gain_args(p: argparse.ArgumentParser, what: str) -> None:
+    from .margins import KD_TRACKING, KP_TRACKING
+
+    p.add_argument(
+        "--kp",
+        type=float,
+        default=KP_TRACKING,
+        help=f"PD gain kp in 1/s^2 {what} (default {KP_TRACKING:g})",
+    )
+    p.add_argument(
+        "--kd",
+        type=float,
+        default=KD_TRACKING,
+        help=f"PD gain kd in 1/s {what} (default {KD_TRACKING:g})",
+    )
+
+
+def _add_tf_pid(t: argparse.ArgumentParser) -> None:
+    """``tf ... --pid``: the equivalent PID of the observer with the PD."""
+    t.add_argument(
+        "--pid",
+        action="store_true",
+        help="print the equivalent two-degree-of-freedom PID of the observer with the "
+        "PD (tau = M qd'' - C(s) e); numbers with --wo",
+    )
+    _gain_args(t, "for --pid with --wo")
+    t.add_argument(
+        "--channel",
+        choices=("x", "y", "theta"),
+        default="x",
+        help="channel whose inertia M the numbers of --pid use (default x)",
+    )
+    t.add_argument("--robot", type=Path, default=None, help="robot file (TOML, [robot] table)")
+
+
+def _add_loop_commands(sub: argparse._SubParsersAction) -> None:
+    """The ``margins``, ``tune`` and ``export-c`` subcommands."""
+    from .discrete import DESIGNS
+
+    m = sub.add_parser("margins", help="loop margins per observer and channel (S, T, delay)")
+    m.add_argument(
+        "--observer", default="all", choices=(*OBSERVERS, "all"), help="observer (default all)"
+    )
+    m.add_argument("--wo", type=_wo, default=5.0, help="observer bandwidth in rad/s (default 5)")
+    _gain_args(m, "(the tracking scenarios')")
+    m.add_argument(
+        "--channel", default="all", choices=("x", "y", "theta", "all"), help="channel (default all)"
+    )
+    m.add_argument(
+        "--ts",
+        type=float,
+        default=None,
+        help="sample time in s: the sampled loop (ZOH plant, discrete observer); "
+        "default the continuous loop",
+    )
+    m.add_argument(
+        "--design",
+        default="current",
+        choices=DESIGNS,
+        help="discrete observer of the sampled loop (default current)",
+    )
+    m.add_argument(
+        "--delay-samples",
+        type=int,
+        default=0,
+        help="transport/computation delay of the sampled loop in samples (default 0)",
+    )
+    m.add_argument(
+        "--cutoff",
+        type=float,
+        default=None,
+        help="velocity from the realistic robot's differentiator with this cut-off in "
+        "rad/s (default: the velocity measured)",
+    )
+    m.add_argument("--robot", type=Path, default=None, help="robot file (TOML, [robot] table)")
+    m.add_argument("--json", action="store_true", help="print the margins as JSON")
+    m.add_argument(
+        "--plot", type=Path, default=None, help="write |S| and |T| per channel (.png, .svg or .pdf)"
+    )
+
+    tn = sub.add_parser("tune", help="the largest wo that meets margin and noise constraints")
+    tn.add_argument("--observer", required=True, choices=OBSERVERS)
+    tn.add_argument(
+        "--noise-mm",
+        type=float,
+        default=2.0,
+        help="position noise std in mm (default 2, OptiTrack)",
+    )
+    tn.add_argument("--ts", type=float, default=0.01, help="sample time in s (default 0.01)")
+    tn.add_argument(
+        "--min-delay-margin",
+        type=float,
+        default=0.05,
+        help="smallest delay margin in s (default 0.05)",
+    )
+    tn.add_argument(
+        "--min-phase-margin",
+        type=float,
+        default=45.0,
+        help="smallest phase margin in deg (default 45)",
+    )
+    tn.add_argument(
+        "--max-noise-std",
+        type=float,
+        default=None,
+        help="largest std of F^ from the position noise in N (default: none)",
+    )
+    tn.add_argument("--robot", type=Path, default=None, help="robot file (TOML, [robot] table)")
+    tn.add_argument("--json", action="store_true", help="print the choice as JSON")
+    tn.add_argument(
+        "--plot",
+        type=Path,
+        default=None,
+        help="write the trade-off behind the choice (.png, .svg or .pdf)",
+    )
+
+    ec = sub.add_parser("export-c", help="write a discrete observer as a C99 header")
+    ec.add_argument("observer", help="teso, reso or seso")
+    ec.add_argument("--wo", type=_wo, required=True, help="observer bandwidth in rad/s")
+    ec.add_argument("--ts", type=float, required=True, help="sample time in s")
+    ec.add_argument(
+        "--design", required=True, choices=("current", "predictive"), help="direct discrete design"
+    )
+    ec.add_argument(
+        "--channel",
+        default="x",
+        choices=("x", "y", "theta"),
+        help="channel (its inertia M; default x)",
+    )
+    ec.add_argument("--robot", type=Path, default=None, help="robot file (TOML, [robot] table)")
+    ec.add_argument(
+        "--prefix", default="omr_observer", help="C identifier prefix (default omr_observer)"
+    )
+    _gain_args(ec, "the sampled loop is checked with")
+    ec.add_argument("--out", type=Path, required=True, help="the header to write (.h)")
+
+
+def _cmd_tf_pid(args: argparse.Namespace) -> int:
+    from .params import RobotParams
+    from .pid import equivalent_pid
+
+    e = equivalent_pid(args.observer)
+    params = _robot_file(args.robot) or RobotParams()
+    M_j = params.M_channel(args.channel)  # type: ignore[attr-defined]
+    exprs = {
+        "feedback": e.feedback,
+        "feedforward": e.feedforward,
+        "Ki": e.Ki,
+        "Kp": e.Kp,
+        "Kd": e.Kd,
+        "filter": e.filter,
+        "observer_gain": e.observer_gain,
+        "observer_filter": e.observer_filter,
+    }
+    numbers: dict[str, object] = {}
+    if args.wo is not None:
+        exprs = e.substitute(args.wo, args.kp, args.kd, M_j)
+        numbers = {
+            "wo": args.wo,
+            "kp": args.kp,
+            "kd": args.kd,
+            "channel": args.channel,
+            "M": M_j,
+            **e.numeric(args.wo, args.kp, args.kd, M_j),
+        }
+    if args.json:
+        out = {"observer": args.observer, "form": "tau = feedforward qd - feedback e, e = q - qd"}
+        print(json.dumps(out | {k: str(v) for k, v in exprs.items()} | numbers, indent=2))
+        return 0
+    print(
+        f"{args.observer.upper()} + PD on the measured states as a 2-DOF PID "
+        "(tau = C_ff qd - C(s) e, e = q - qd):"
+    )
+    for k, v in exprs.items():
+        print(f"  {k}: {v}")
+    if numbers:
+        n = numbers
+        print(
+            f"  at wo = {args.wo:g} rad/s, kp = {args.kp:g}, kd = {args.kd:g}, M_{args.channel} "
+            f"= {M_j:.6g}: Ki = {n['Ki']:.6g}, Kp = {n['Kp']:.6g}, Kd = {n['Kd']:.6g} (the PID "
+            f"of C's expansion about s = 0); measured PD {M_j * args.kp:.6g} + "
+            f"{M_j * args.kd:.6g} s plus the observer's PID Ki_o = {n['Ki_o']:.6g}, Kp_o = "
+            f"{n['Kp_o']:.6g}, Kd_o = {n['Kd_o']:.6g} behind observer_filter"
+        )
+    else:
+        print("  (symbols: omega_o = wo, k_p, k_d, M the channel's inertia; give --wo for numbers)")
+    return 0
+
+
+def _print_margins(ms: Sequence[object]) -> None:
+    def f(v: object, fmt: str) -> str:
+        return "-" if v is None else format(v, fmt)
+
+    head = (
+        "observer",
+        "ch",
+        "stable",
+        "w_c rad/s",
+        "PM deg",
+        "GM dB",
+        "DM s",
+        "disk",
+        "|S|max",
+        "|T|max",
+    )
+    print("  ".join(f"{h:>9}" for h in head))
+    for m in ms:
+        gm = ",".join(f"{g:.3g}" for g in m.gain_margins_db) if m.stable else "-"  # type: ignore[attr-defined]
+        gm = gm or "inf"
+        cells = (
+            m.observer,
+            m.channel,
+            "yes" if m.stable else "NO",
+            f(m.crossover_rad_s, ".4g"),  # type: ignore[attr-defined]
+            f(m.phase_margin_deg, ".4g"),
+            gm,
+            f(m.delay_margin_s, ".4g"),  # type: ignore[attr-defined]
+            f(m.disk_margin, ".3g"),
+            f(m.sensitivity_peak, ".4g"),  # type: ignore[attr-defined]
+            f(m.complementary_sensitivity_peak, ".4g"),
+        )  # type: ignore[attr-defined]
+        print("  ".join(f"{c:>9}" for c in cells))
+
+
+def _cmd_margins(args: argparse.Namespace) -> int:
+    from .actuation import Sensors
+    from .discrete import check_Ts
+    from .errors import ParameterError
+    from .margins import check_gains, margins_table
+
+    check_gains(args.kp, args.kd)
+    if args.ts is not None:
+        check_Ts(args.ts)
+    elif args.delay_samples:
+        raise ParameterError("`--delay-samples` needs the sampled loop: give `--ts`")
+    if args.plot is not None:
+        from .figures import FIGURE_SUFFIXES
+        from .io import check_writable
+
+        check_writable(args.plot, "--plot", FIGURE_SUFFIXES)
+    sensors = None
+    if args.cutoff is not None:
+        sensors = Sensors(velocity="filtered", cutoff_rad_s=args.cutoff)
+    observers = OBSERVERS if args.observer == "all" else (args.observer,)
+    channels = ("x", "y", "theta") if args.channel == "all" else (args.channel,)
+    ms = margins_table(
+        observers,
+        channels,
+        args.wo,
+        args.kp,
+        args.kd,
+        params=_robot_file(args.robot),
+        Ts=args.ts,
+        design=args.design,
+        delay_samples=args.delay_samples,
+        sensors=sensors,
+    )
+    if args.plot is not None and any(m.stable for m in ms):
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from .figures import save
+        from .figures_loop import sensitivity_figure
+
+        save(sensitivity_figure(ms), args.plot, "--plot")
+    if args.json:
+        settings = {
+            "wo": args.wo,
+            "kp": args.kp,
+            "kd": args.kd,
+            "Ts": args.ts,
+            "design": args.design if args.ts is not None else None,
+            "delay_samples": args.delay_samples,
+            "velocity_cutoff_rad_s": args.cutoff,
+        }
+        print(json.dumps({"margins": [m.to_dict() for m in ms], "settings": settings}, indent=2))
+        return 0
+    loop = (
+        "continuous loop"
+        if args.ts is None
+        else f"sampled loop, Ts = {args.ts:g} s, {args.design} design, delay "
+        f"{args.delay_samples} samples"
+    )
+    print(
+        f"Loop broken at the plant input, wo = {args.wo:g} rad/s, kp = {args.kp:g}, "
+        f"kd = {args.kd:g}, {loop}:"
+    )
+    _print_margins(ms)
+    if not all(m.stable for m in ms):
+        print("  NO: the closed loop is unstable, so it has no margins")
+    return 0
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from .tuning import BINDING_LABELS, Constraints, tune
+
+    if args.plot is not None:
+        from .figures import FIGURE_SUFFIXES
+        from .io import check_writable
+
+        check_writable(args.plot, "--plot", FIGURE_SUFFIXES)
+    cons = Constraints(args.min_delay_margin, args.min_phase_margin, args.max_noise_std)
+    r = tune(args.observer, args.ts, args.noise_mm, cons, params=_robot_file(args.robot))
+    if args.plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from .figures import save
+        from .figures_loop import tradeoff_figure
+
+        save(tradeoff_figure([r.tradeoff], [r], cons), args.plot, "--plot")
+    d = r.to_dict()
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return 0
+    tr = r.tracking
+    print(
+        f"{args.observer.upper()} at Ts = {r.Ts:g} s, position noise {r.noise_mm:g} mm: "
+        f"wo = {r.wo:.4g} rad/s (kp = {r.kp:.4g}, kd = {r.kd:.4g}), bound by "
+        f"{BINDING_LABELS[r.binding]}"
+    )
+    print(
+        f"  delay margin {d['delay_margin_s']:.4g} s, phase margin "
+        f"{d['phase_margin_deg']:.4g} deg, std of F^ {r.noise_std_N:.4g} N"
+    )
+    if tr:
+        print(
+            f"  circle on the realistic robot: IAExy {tr['iae_xy']:.4g} m s, MAExy "
+            f"{tr['mae_xy']:.4g} m, IAEtheta {tr['iae_theta']:.4g} rad s, peak |F^ - F| "
+            f"{tr['peak_estimation_error_N']:.4g} N in the first 10/wo s, peak voltage "
+            f"{tr['peak_voltage']:.3g} V"
+        )
+    return 0
+
+
+def _cmd_export_c(args: argparse.Namespace) -> int:
+    from .export_c import write_c_header
+    from .io import check_writable
+
+    check_writable(args.out, "--out", (".h",))
+    h = write_c_header(
+        args.out,
+        args.observer,
+        args.wo,
+        args.ts,
+        args.design,
+        channel=args.channel,
+        params=_robot_file(args.robot),
+        prefix=args.prefix,
+        kp=args.kp,
+        kd=args.kd,
+    )
+    print(
+        f"wrote {args.out} ({h.observer.observer.upper()}, {h.observer.design} design, wo = "
+        f"{h.observer.wo:g} rad/s, Ts = {h.observer.Ts:g} s, channel {h.channel}, "
+        f"{h.observer.sys.nstates} states)"
+    )
+    return 0
+
+
 def _closed_pipe() -> int:
     """The reader went away: point stdout at devnull so the interpreter's final flush cannot
     fail again (Python docs, "Note on SIGPIPE"), and end quietly with 128 + SIGPIPE."""
@@ -464,6 +873,9 @@ _COMMANDS = {
     "simulate": _cmd_simulate,
     "montecarlo": _cmd_montecarlo,
     "report": _cmd_report,
+    "margins": _cmd_margins,
+    "tune": _cmd_tune,
+    "export-c": _cmd_export_c,
 }
 
 
