@@ -164,66 +164,12 @@ def _header_comment(
  */"""
 
 
-def c_header(
-    observer: str,
-    wo: float,
-    Ts: float,
-    design: str = "current",
-    *,
-    channel: Channel = "x",
-    params: RobotParams | None = None,
-    prefix: str = "omr_observer",
-    kp: float = KP_TRACKING,
-    kd: float = KD_TRACKING,
-) -> CHeader:
-    """The C99 header of one discrete observer (see the module notes).
-
-    Parameters
-    ----------
-    observer
-        ``"teso"``, ``"reso"`` or ``"seso"`` (the linear observers; a nonlinear one has no
-        matrices to write).
-    wo, Ts
-        Bandwidth in rad/s and sample time in s.
-    design
-        ``"current"`` or ``"predictive"`` (:func:`omr_freq.discrete.discrete_design`).
-    channel, params
-        The channel and the nominal robot (for M_j).
-    prefix
-        C identifier prefix of the struct, the functions and the constants.
-    kp, kd
-        PD gains the sampled loop is checked with before anything is written.
-
-    Raises
-    ------
-    ParameterError
-        An unknown or nonlinear observer, a design other than current/predictive, bad numbers,
-        an unstable observer or loop.
-    """
-    if observer not in OBSERVERS:
-        raise ParameterError(
-            f"`observer` must be a linear observer with a discrete design, one of "
-            f"{', '.join(map(repr, OBSERVERS))}, got {observer!r}: export-c writes state-space "
-            "matrices, which a nonlinear observer does not have"
-        )
-    check_choice("design", design, C_DESIGNS)
-    check_choice("channel", channel, CHANNELS)
-    prefix = check_prefix(prefix)
-    kp, kd = check_gains(kp, kd)
-    params = RobotParams() if params is None else params
-    obs = discrete_observer(observer, check_wo(wo), check_Ts(Ts), design, params, channel)  # type: ignore[arg-type]
-    if not obs.stable or obs.uses_tau_k:
-        raise ParameterError(
-            f"refusing to export: the {design} {observer.upper()} at wo Ts = {obs.wo * obs.Ts:.4g} "
-            f"is {'unstable' if not obs.stable else 'fed through by tau[k]'} (spectral radius "
-            f"{obs.spectral_radius:.4g})"
-        )
-    rho = _check_loop(obs, params, channel, kp, kd)
-    M = params.M_channel(channel)
+def _c_body(obs: DiscreteObserver, prefix: str) -> str:
+    """The declarations and the guarded definitions of the header."""
     A, B, C, D = (np.asarray(m, dtype=float) for m in (obs.sys.A, obs.sys.B, obs.sys.C, obs.sys.D))
     n = A.shape[0]
     P, G = prefix, prefix.upper()
-    body = f"""
+    return f"""
 #ifndef {G}_H
 #define {G}_H
 
@@ -280,11 +226,70 @@ double {P}_update({P} *o, double y, double tau_prev)
 #endif /* {G}_IMPLEMENTED */
 #endif /* {G}_IMPLEMENTATION */
 """
-    text = _header_comment(obs, P, channel, M, rho, kp, kd) + "\n" + body
+
+
+def c_header(
+    observer: str,
+    wo: float,
+    Ts: float,
+    design: str = "current",
+    *,
+    channel: Channel = "x",
+    params: RobotParams | None = None,
+    prefix: str = "omr_observer",
+    kp: float = KP_TRACKING,
+    kd: float = KD_TRACKING,
+) -> CHeader:
+    """The C99 header of one discrete observer (see the module notes).
+
+    Parameters
+    ----------
+    observer
+        ``"teso"``, ``"reso"`` or ``"seso"`` (the linear observers; a nonlinear one has no
+        matrices to write).
+    wo, Ts
+        Bandwidth in rad/s and sample time in s.
+    design
+        ``"current"`` or ``"predictive"`` (:func:`omr_freq.discrete.discrete_design`).
+    channel, params
+        The channel and the nominal robot (for M_j).
+    prefix
+        C identifier prefix of the struct, the functions and the constants.
+    kp, kd
+        PD gains the sampled loop is checked with before anything is written.
+
+    Raises
+    ------
+    ParameterError
+        An unknown or nonlinear observer, a design other than current/predictive, bad numbers,
+        an unstable observer or loop.
+    """
+    if observer not in OBSERVERS:
+        raise ParameterError(
+            f"`observer` must be a linear observer with a discrete design, one of "
+            f"{', '.join(map(repr, OBSERVERS))}, got {observer!r}: export-c writes state-space "
+            "matrices, which a nonlinear observer does not have"
+        )
+    check_choice("design", design, C_DESIGNS)
+    check_choice("channel", channel, CHANNELS)
+    prefix = check_prefix(prefix)
+    kp, kd = check_gains(kp, kd)
+    params = RobotParams() if params is None else params
+    obs = discrete_observer(observer, check_wo(wo), check_Ts(Ts), design, params, channel)  # type: ignore[arg-type]
+    if not obs.stable or obs.uses_tau_k:
+        raise ParameterError(
+            f"refusing to export: the {design} {observer.upper()} at wo Ts = {obs.wo * obs.Ts:.4g} "
+            f"is {'unstable' if not obs.stable else 'fed through by tau[k]'} (spectral radius "
+            f"{obs.spectral_radius:.4g})"
+        )
+    rho = _check_loop(obs, params, channel, kp, kd)
+    M = params.M_channel(channel)
+    body = _c_body(obs, prefix)
+    text = _header_comment(obs, prefix, channel, M, rho, kp, kd) + "\n" + body
     return CHeader(
         text=text,
         observer=obs,
-        prefix=P,
+        prefix=prefix,
         channel=channel,
         M=M,
         loop_spectral_radius=rho,
