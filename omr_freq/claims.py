@@ -20,6 +20,7 @@ from typing import Literal
 import numpy as np
 import sympy as sp
 
+from .claims_loop import LOOP_CLAIM_IDS, LOOP_CLAIMS
 from .claims_noise import NOISE_CLAIM_IDS, NOISE_CLAIMS
 from .claims_real import REAL_ROBOT_CLAIM_IDS, REAL_ROBOT_CLAIMS
 from .claims_time import TIME_DOMAIN_CLAIM_IDS, TIME_DOMAIN_CLAIMS
@@ -417,6 +418,9 @@ _TIME_CLAIMS = dict(zip(TIME_DOMAIN_CLAIM_IDS, TIME_DOMAIN_CLAIMS, strict=True))
 # The experiments on the realistic sampled robot (omr_freq.claims_real) close the ledger.
 CLAIM_IDS += REAL_ROBOT_CLAIM_IDS
 _TIME_CLAIMS |= dict(zip(REAL_ROBOT_CLAIM_IDS, REAL_ROBOT_CLAIMS, strict=True))
+# The loop margins held against the simulated robot (omr_freq.claims_loop).
+CLAIM_IDS += LOOP_CLAIM_IDS
+_TIME_CLAIMS |= dict(zip(LOOP_CLAIM_IDS, LOOP_CLAIMS, strict=True))
 
 
 def evaluate_claim(claim_id: str, wo: float = 5.0) -> Claim:

@@ -27,12 +27,14 @@ from matplotlib.figure import Figure
 
 from . import experiments, figures, metrics
 from .claims import Claim, evaluate_claims
+from .claims_loop import LoopChapter, loop_chapter
 from .claims_time import PAPER_TABLE2, PAPER_TABLE3
 from .discrete import TsSweep
 from .errors import ReportError
 from .experiments import RealRobotResults, TimeDomainResults
 from .frequency import FrequencyComparison, compare, sweep_wo
 from .io import atomic_path, check_writable
+from .margins import LoopMargins
 from .montecarlo import CampaignResult
 from .noise import EqualNoiseComparison
 from .params import CHANNELS, OBSERVERS, RobotParams, check_wo
@@ -162,6 +164,7 @@ SHOWN_IN: Mapping[str, str] = MappingProxyType({
     "tables-realistic-robot": "sec-sampled",
     "seso-noise-drawback": "sec-noise",
     "equal-noise-advantage": "sec-equal-noise",
+    "delay-margin-prediction": "sec-loop-delay",
 })  # fmt: skip
 
 # Words after which a full stop does not end a sentence ("Fig. 5", "e.g. SESO").
@@ -693,6 +696,210 @@ executor). The compiled engine (`omr_freq.engine`) integrates the loop with {_s(
 """
 
 
+def _loop_figures(ch: LoopChapter) -> dict[str, Figure]:
+    from .claims_loop import REPORT_CONSTRAINTS
+    from .figures_loop import delay_limits_figure, sensitivity_figure, tradeoff_figure
+
+    return {
+        "loop_st": sensitivity_figure(ch.continuous),
+        "loop_delays": delay_limits_figure(ch.limits),
+        "loop_tradeoff": tradeoff_figure(
+            [r.tradeoff for r in ch.tuning],
+            ch.tuning,  # type: ignore[misc]
+            REPORT_CONSTRAINTS,
+        ),
+    }
+
+
+def _margins_rows(ms: Sequence[LoopMargins]) -> list[list[str]]:
+    rows = []
+    for m in ms:
+        if not m.stable:
+            rows.append([m.observer.upper(), m.channel, "unstable"] + ["-"] * 6)
+            continue
+        gm = ", ".join(f"{g:.3g}" for g in m.gain_margins_db) or "inf"
+        dm = f"{1e3 * m.delay_margin_s:.0f}"  # type: ignore[operator]
+        if m.Ts is not None:
+            dm += f" ({m.delay_margin_samples:.1f})"
+        rows.append(
+            [
+                m.observer.upper(),
+                m.channel,
+                _num(m.crossover_rad_s, 4),  # type: ignore[arg-type]
+                _num(m.phase_margin_deg, 3),
+                gm,
+                dm,
+                _num(m.disk_margin, 3),  # type: ignore[arg-type]
+                _num(m.sensitivity_peak, 4),
+                _num(m.complementary_sensitivity_peak, 4),
+            ]
+        )  # type: ignore[arg-type]
+    return rows
+
+
+_MARGIN_HEAD = ("observer", "ch", "w_c (rad/s)", "PM (deg)", "GM (dB)", "DM (ms)", "disk",
+                "max|S|", "max|T|")  # fmt: skip
+
+
+def _loop_margins_part(fig_paths: dict[str, str], ch: LoopChapter) -> str:
+    from .margins import KD_TRACKING, KP_TRACKING
+
+    xs = [m for m in ch.continuous if m.channel == "x" and m.stable]
+    fastest = max(xs, key=lambda m: m.crossover_rad_s or 0.0)
+    least_dm = min(xs, key=lambda m: m.delay_margin_s or math.inf)
+    most_pm = max(xs, key=lambda m: m.phase_margin_deg or 0.0)
+    st_text = (
+        f"In x, {fastest.observer.upper()}'s loop crosses over highest "
+        f"({fastest.crossover_rad_s:.3g} rad/s), {least_dm.observer.upper()}'s has the least delay "
+        f"margin ({1e3 * (least_dm.delay_margin_s or 0.0):.0f} ms) and "
+        f"{most_pm.observer.upper()}'s the largest phase margin ({most_pm.phase_margin_deg:.3g} "
+        "deg)."
+    )
+    return f"""
+= From analysis to the robot: the loop <sec-loop>
+The observer's Bode plot does not decide whether a robot runs; the loop does. Per channel the loop
+is broken at the plant input (the generalized force), the nominal robot linearized at rest
+($M_j q'' + C_(j j) q' = tau$, the damping of Eq. (1)), the PD on the measured states (kp
+{KP_TRACKING:g}, kd {KD_TRACKING:g}: the tracking scenarios' gains), the observer fed the commanded
+force; wo = {ch.wo:g} rad/s. `omr-freq margins` prints these numbers (`--ts` for the sampled loop).
+DM: delay margin $min_i "PM"_i / omega_(c,i)$ (in samples for the sampled loop); GM: the gain
+margin at each phase crossover (inf: none); disk: the balanced disk margin.
+
+Continuous loop:
+#[#set text(size: 8pt)
+{_table(_MARGIN_HEAD, _margins_rows(ch.continuous))}]
+Sampled loop, $T_s$ = {1e3 * ch.Ts:g} ms (ZOH plant, current-form discrete observer, no
+transport delay; the zero-order hold alone costs about $T_s/2$ of delay margin):
+#[#set text(size: 8pt)
+{_table(_MARGIN_HEAD, _margins_rows(ch.sampled))}]
+#figure(image("{fig_paths["loop_st"]}", width: 92%),
+  caption: [Sensitivity $S = 1/(1 + L)$ and complementary sensitivity $T = L/(1 + L)$ of the
+  continuous loop; dots mark the peaks. {_s(st_text)}]) <fig-loop-st>
+"""
+
+
+def _loop_delay_part(fig_paths: dict[str, str], ch: LoopChapter, claims: Sequence[Claim]) -> str:
+    from .claims_loop import LOST_RULE
+
+    rows = [
+        [lim.observer.upper(), lim.case, f"{1e3 * lim.predicted_margin_s:.0f}",
+         str(lim.predicted_samples), str(lim.rotating_samples),
+         "-" if lim.linear_samples is None else str(lim.linear_samples),
+         "none" if lim.simulated_samples is None else str(lim.simulated_samples)]
+        for lim in ch.limits
+    ]  # fmt: skip
+    claim = next((x for x in claims if x.id == "delay-margin-prediction"), None)
+    verdict = ""
+    if claim is not None:
+        verdict = (f"Ledger: `delay-margin-prediction` {_verdict_mark(claim.verdict)}. "
+                   f"{_s(claim.explanation)}")  # fmt: skip
+    head = ["observer", "case", "DM (ms)", "predicted", "turning", "linear", "simulated"]
+    return f"""
+== The delay limit, predicted and simulated <sec-loop-delay>
+The realistic-robot sweeps lose SESO + NPD's advantage at a transport delay of 30-40 samples.
+The simulated loop (`omr_freq.sim`, the nonlinear robot sampled at {1e3 * ch.Ts:g} ms, the LPD
+above) is run with $d$ samples of delay, and the first lost $d$ is found by bisection;
+{_s(LOST_RULE)}. The prediction is the first whole delay beyond the sampled loop's delay margin,
+over the channels (with the velocity differentiator for the realistic robot); "turning" adds the
+rotation of the delayed force, $tau = "PM" / (omega_c + |dot(theta)_d|)$; "linear" is the first
+unstable $d$ of the linearized sampled loop itself (`sampled_loop_stability`), which the margin
+must reproduce.
+#[#set text(size: 8pt)
+{_table(head, rows)}]
+#figure(image("{fig_paths["loop_delays"]}", width: 85%),
+  caption: [First lost delay: simulated (bars) against the margin's prediction (lines) and the
+  prediction with the turning body (triangles).]) <fig-loop-delays>
+{verdict}
+"""
+
+
+def _loop_tuning_part(fig_paths: dict[str, str], ch: LoopChapter) -> str:
+    from .claims_loop import REPORT_CONSTRAINTS, REPORT_NOISE_MM
+    from .margins import KD_TRACKING, KP_TRACKING
+    from .tuning import BINDING_LABELS, VELOCITY_CUTOFF, WO_REFERENCE
+
+    rows = []
+    for r in ch.tuning:
+        tr, d = r.tracking, r.to_dict()
+        rows.append([r.observer.upper(), _num(r.wo, 3), _num(r.kp, 3), _num(r.kd, 3),
+                     BINDING_LABELS[r.binding], _num(1e3 * float(d["delay_margin_s"]), 3),  # type: ignore[arg-type]
+                     _num(float(d["phase_margin_deg"]), 3), _num(r.noise_std_N, 3),  # type: ignore[arg-type]
+                     _num(tr["iae_xy"], 3), _num(1e3 * tr["mae_xy"], 3),
+                     _num(tr["peak_estimation_error_N"], 3)])  # fmt: skip
+    by_binding: dict[str, list[str]] = {}
+    for r in ch.tuning:
+        by_binding.setdefault(BINDING_LABELS[r.binding], []).append(r.observer.upper())
+    top = max(ch.tuning, key=lambda r: r.wo)
+    tune_text = (
+        "; ".join(f"{' and '.join(v)}: {k} binds" for k, v in by_binding.items())
+        + f". The highest wo that meets all three is {top.observer.upper()}'s, {top.wo:.3g} rad/s."
+    )
+    c = REPORT_CONSTRAINTS
+    head = ["observer", "wo", "kp", "kd", "binding", "DM (ms)", "PM", "std F^ (N)", "IAExy",
+            "MAExy", "peaking"]  # fmt: skip
+    w5 = f"{WO_REFERENCE:g}"
+    return f"""
+== Choosing wo <sec-choosing-wo>
+`omr-freq tune` sweeps wo for one observer on the robot as built ($T_s$ = {1e3 * ch.Ts:g} ms,
+velocity from the {VELOCITY_CUTOFF:g} rad/s differentiator, position noise {REPORT_NOISE_MM:g} mm)
+with the PD scaled with it, $k_p = {KP_TRACKING:g} (omega_o/{w5})^2$,
+$k_d = {KD_TRACKING:g} (omega_o/{w5})$ (the paper's design is the point wo = {w5}), and picks the
+largest wo that meets the constraints, here delay margin $>=$ {c.min_delay_margin_s:g} s, phase
+margin $>=$ {c.min_phase_margin_deg:g} deg and a standard deviation of $hat(F)$ from the noise
+$<=$ {c.max_noise_std_N:g} N. At the choice, the circle runs on the realistic robot with that noise
+(IAExy in m s, MAExy in mm, peaking: the largest $|hat(F)_x - F_x|$ in N over the first
+$10/omega_o$).
+#[#set text(size: 8pt)
+{_table(head, rows)}]
+#figure(image("{fig_paths["loop_tradeoff"]}", width: 80%),
+  caption: [The trade-off behind the choice: margins fall and noise grows with wo; dotted lines
+  are the constraints, vertical lines the chosen wo.]) <fig-choosing-wo>
+{_s(tune_text)} SESO's direct velocity feed-through passes the most noise per unit of bandwidth,
+which is what a noise limit charges it for.
+"""
+
+
+def _loop_pid_part(ch: LoopChapter) -> str:
+    from .margins import KD_TRACKING, KP_TRACKING
+    from .pid import equivalent_pid
+
+    rows = []
+    for o, n in ch.pid.items():
+        f_o = to_typst(equivalent_pid(o).observer_filter)
+        rows.append([o.upper(), _num(n["Ki"], 5), _num(n["Kp"], 5), _num(n["Kd"], 5),
+                     f"$ {f_o} $"])  # fmt: skip
+    seso = equivalent_pid("seso")
+    return f"""
+== The equivalent PID <sec-pid>
+With constant gains the observer and the PD are one linear controller of the measured posture.
+Eliminating $hat(F)$ and $tau$ symbolically gives $tau = M dot.double(q)_d - C(s) e$: an
+acceleration feedforward and the feedback $C(s)$, which the derivation writes as a PID of the
+low-frequency expansion behind a filter, $C = (K_i/s + K_p + K_d s) F(s)$, and also as the
+measured PD plus the observer's PID behind a unit-DC low-pass $F_o$ of order $n - 1$:
+$C(s) = M (k_p + k_d s) + M g (k_p/s + k_d + s) F_o (s)$ with $g = omega_o/n$. For SESO
+$F_o = 1$:
+$ C_"SESO" (s) = {to_typst(seso.feedback)}, quad K_i = {to_typst(seso.Ki)},
+  K_p = {to_typst(seso.Kp)}, K_d = {to_typst(seso.Kd)}, $
+an ideal PID (with the velocity measured, its derivative term needs no filter). `omr-freq tf seso
+--pid` prints the forms; at wo = {ch.wo:g}, kp = {KP_TRACKING:g}, kd = {KD_TRACKING:g} and $M_x$
+(N/(m s), N/m, N s/m):
+#[#set text(size: 8pt)
+{_table(["observer", "Ki", "Kp", "Kd", "F_o (s)"], rows, raw=True)}]
+`omr-freq export-c` writes the chosen discrete observer as a self-contained C99 header (the tests
+compile it and hold it to the Python observer to 1e-9 N, and TESO's current form to pyadrc's).
+"""
+
+
+def _loop_section(fig_paths: dict[str, str], ch: LoopChapter, claims: Sequence[Claim]) -> str:
+    """The chapter "From analysis to the robot": margins, delay limits, choosing wo, the PID."""
+    return (
+        _loop_margins_part(fig_paths, ch)
+        + _loop_delay_part(fig_paths, ch, claims)
+        + _loop_tuning_part(fig_paths, ch)
+        + _loop_pid_part(ch)
+    )
+
+
 def typst_source(
     fig_paths: dict[str, str],
     claims: Sequence[Claim],
@@ -703,11 +910,13 @@ def typst_source(
     mc: dict[str, CampaignResult] | None = None,
     td_captions: Captions = (),
     mc_accuracy: dict[str, float] | None = None,
+    loop: LoopChapter | None = None,
 ) -> str:
     """The typst document for already computed results and figure files (relative paths).
 
-    Without ``td`` (``rr``) the time-domain chapter (the sampling and noise chapter) is left out;
-    ``mc_accuracy`` (max |q| error of sampled campaign runs, m, per campaign) is optional.
+    Without ``td`` (``rr``, ``loop``) the time-domain chapter (the sampling and noise chapter, the
+    loop chapter) is left out; ``mc_accuracy`` (max |q| error of sampled campaign runs, m, per
+    campaign) is optional.
     """
     v = _versions()
     built = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
@@ -716,7 +925,8 @@ def typst_source(
     chapters = (
         _time_domain_section(fig_paths, td, td_captions) if td is not None else "",
         _robustness_section(fig_paths, mc, mc_accuracy) if mc is not None else "",
-        _real_robot_section(fig_paths, rr) if rr is not None else "",
+        (_real_robot_section(fig_paths, rr) if rr is not None else "")
+        + (_loop_section(fig_paths, loop, claims) if loop is not None else ""),
     )
     body = _body(fig_paths, claims, cmp, params, chapters, version_rows)
     labels = frozenset(_LABEL_DEF.findall(body))
@@ -879,6 +1089,8 @@ def build_report(
     say("robustness campaigns (compiled engine)")
     mc = experiments.robustness(progress=say)
     mc_acc = experiments.campaign_accuracy(mc, _ACCURACY_RUNS)
+    say("loop margins, delay limits, choosing wo")
+    loop = loop_chapter()
     say("drawing figures")
     td_figs, td_captions = _time_domain_figures(td)
     rr_figs = _real_robot_figures(rr)
@@ -894,6 +1106,7 @@ def build_report(
             "noise": figures.noise_gain(cmp),
             "sweep": figures.wo_sweep(sweep),
         }
+        | _loop_figures(loop)
     )
     with tempfile.TemporaryDirectory(prefix="omr_freq_report_") as tmp:
         tmpdir = Path(tmp)
@@ -903,7 +1116,7 @@ def build_report(
             paths[key] = f"{key}.svg"
         src = tmpdir / "report.typ"
         src.write_text(
-            typst_source(paths, claims, cmp, params, td, rr, mc, td_captions, mc_acc),
+            typst_source(paths, claims, cmp, params, td, rr, mc, td_captions, mc_acc, loop),
             encoding="utf-8",
         )
         say("compiling the PDF with typst")
