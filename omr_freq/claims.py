@@ -415,12 +415,12 @@ CLAIM_IDS: tuple[str, ...] = tuple(_FREQUENCY_CLAIMS) + TIME_DOMAIN_CLAIM_IDS + 
 _TIME_CLAIMS = dict(zip(TIME_DOMAIN_CLAIM_IDS, TIME_DOMAIN_CLAIMS, strict=True)) | dict(
     zip(NOISE_CLAIM_IDS, NOISE_CLAIMS, strict=True)
 )
-# The experiments on the realistic sampled robot (omr_freq.claims_real) close the ledger.
-CLAIM_IDS += REAL_ROBOT_CLAIM_IDS
-_TIME_CLAIMS |= dict(zip(REAL_ROBOT_CLAIM_IDS, REAL_ROBOT_CLAIMS, strict=True))
 # The loop margins held against the simulated robot (omr_freq.claims_loop).
 CLAIM_IDS += LOOP_CLAIM_IDS
 _TIME_CLAIMS |= dict(zip(LOOP_CLAIM_IDS, LOOP_CLAIMS, strict=True))
+# The experiments on the realistic sampled robot (omr_freq.claims_real) close the ledger.
+CLAIM_IDS += REAL_ROBOT_CLAIM_IDS
+_TIME_CLAIMS |= dict(zip(REAL_ROBOT_CLAIM_IDS, REAL_ROBOT_CLAIMS, strict=True))
 
 
 def evaluate_claim(claim_id: str, wo: float = 5.0) -> Claim:
