@@ -13,7 +13,14 @@ from omr_freq.actuation import Sensors
 from omr_freq.cli import main
 from omr_freq.margins import loop_margins
 from omr_freq.noise import SensorModel, noise_std
-from omr_freq.tuning import Constraints, TuningError, pd_gains, tradeoff, tune
+from omr_freq.tuning import (
+    Constraints,
+    TuningError,
+    observer_noise_std,
+    pd_gains,
+    tradeoff,
+    tune,
+)
 
 GRID = np.geomspace(1.0, 30.0, 12)
 
@@ -40,11 +47,10 @@ def _independent(observer: str, wo: float) -> tuple[float, float, float]:
     ms = [loop_margins(observer, wo, kp, kd, channel=c, Ts=0.01, sensors=s) for c in ("x", "theta")]
     if not all(m.stable for m in ms):
         return -np.inf, -np.inf, np.inf
-    t = tradeoff(observer, 0.01, 2.0, [wo, 2 * wo])
     return (
         min(m.delay_margin_s for m in ms),
         min(m.phase_margin_deg for m in ms),
-        float(t.noise_std_N[0]),
+        observer_noise_std(observer, wo, 0.01, 2.0),
     )
 
 
