@@ -360,8 +360,8 @@ def _lower_gains(wo: float) -> Claim:
         if holds
         else f"Fails in the reading that makes low gains a merit: SESO's gain from the measured "
         f"velocity to F^ tends to M wo = {m['hf_noise_gain_seso']:.0f} N s/m at high frequency "
-        f"(a direct feed-through) where TESO's and RESO's roll off to "
-        f"{m['hf_noise_gain_teso']:g} and {m['hf_noise_gain_reso']:g}, so SESO's is the highest "
+        f"(a direct feed-through) where TESO's and RESO's roll off (limits "
+        f"{m['hf_noise_gain_teso']:g} and {m['hf_noise_gain_reso']:g}), so SESO's is the highest "
         "noise gain, not the lowest."
     )
     return Claim(

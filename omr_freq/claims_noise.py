@@ -48,6 +48,7 @@ __all__ = [
     "equal_noise",
     "initial_error_peaks",
     "metric_groups",
+    "metric_winners",
     "min_damping_ratio",
 ]
 
@@ -184,14 +185,20 @@ def seso_noise_drawback() -> Claim:
         "is the *only* drawback cannot be measured.",
         verdict="holds" if holds else "fails",
         explanation=(
-            f"{'SESO passes the most noise' if holds else 'SESO does not pass the most noise'} "
-            f"in the paper's arrangement: std of F^ {m[f'std_F_hat_seso_{p}']:.2f} N against "
-            f"{m[f'std_F_hat_teso_{p}']:.2f} N (TESO) and {m[f'std_F_hat_reso_{p}']:.2f} N (RESO), "
-            f"{m[f'ratio_seso_teso_{p}']:.0f} times TESO's and "
-            f"{m[f'ratio_seso_reso_{p}']:.1f} times RESO's (primary case: velocity from the "
-            f"{wf:g} rad/s differentiator of the realistic robot; the paper names a second-order "
-            "low-pass but no cut-off). Its direct feed-through M wo of the velocity innovation "
-            "passes the differentiated position noise up to the filter's cut-off. The observer "
+            f"{'Holds' if holds else 'Fails'}: in the paper's arrangement (velocity from a "
+            f"{wf:g} rad/s filtered difference) SESO's F^ carries "
+            f"{m[f'ratio_seso_teso_{p}']:.0f} times TESO's noise and "
+            f"{m[f'ratio_seso_reso_{p}']:.1f} times RESO's"
+            + (
+                ": its direct feed-through M wo passes the differentiated position noise up to "
+                "the filter's cut-off."
+                if holds
+                else ", so it is not the noisiest."
+            )
+            + f" Std of F^ in the primary case: {m[f'std_F_hat_seso_{p}']:.2f} N (SESO) against "
+            f"{m[f'std_F_hat_teso_{p}']:.2f} N (TESO) and {m[f'std_F_hat_reso_{p}']:.2f} N (RESO) "
+            f"(the {wf:g} rad/s Butterworth differentiator is the realistic robot's; the paper "
+            "names a second-order low-pass but no cut-off). The observer "
             f"alone (no loop) gives {m[f'std_F_hat_open_teso_{p}']:.2f}, "
             f"{m[f'std_F_hat_open_reso_{p}']:.2f} and {m[f'std_F_hat_open_seso_{p}']:.2f} N; the "
             f"control force's std is {m[f'std_tau_teso_{p}']:.1f}, {m[f'std_tau_reso_{p}']:.1f} "
@@ -218,7 +225,8 @@ def seso_noise_drawback() -> Claim:
                 else f"times; least closed-loop damping ratio {zeta4:.3f})."
             )
         ),
-        summary="SESO's low high-frequency attenuation makes it noise-sensitive, its only drawback",
+        summary="SESO's low high-frequency attenuation makes it noise-sensitive, its only "
+        "drawback.",
         paper_value="poor noise-tolerant performance (no number)",
         our_value=f"std F^ {m[f'std_F_hat_seso_{p}']:.2f} N = "
         f"{m[f'ratio_seso_teso_{p}']:.0f}x TESO's",
@@ -240,9 +248,12 @@ def metric_groups(c: EqualNoiseComparison) -> dict[str, tuple[str, ...]]:
     }
 
 
-def _winners(c: EqualNoiseComparison) -> tuple[dict[str, str], dict[str, dict[str, float]]]:
-    """Who wins each metric (continuous, at the matched wo); peaks within SAME_N tie, and SESO
-    wins a tie it shares."""
+def metric_winners(
+    c: EqualNoiseComparison,
+) -> tuple[dict[str, str], dict[str, dict[str, float]]]:
+    """Who wins each metric of :func:`metric_groups` (continuous, at the matched wo), and each
+    observer's :func:`initial_error_peaks` there; peaks within SAME_N tie, and SESO wins a tie
+    it shares."""
     best = c.best()
     peaks = {o: initial_error_peaks(o, c.wo[o]) for o in OBSERVERS}
     for key in metric_groups(c)["initial peaking"]:
@@ -258,7 +269,7 @@ def equal_noise_advantage() -> Claim:
     best_by_kind: dict[str, dict[str, str]] = {}
     for kind in SENSORS:
         c = equal_noise(kind)
-        best, peaks = _winners(c)
+        best, peaks = metric_winners(c)
         best_by_kind[kind] = best
         for o in OBSERVERS:
             measured[f"wo_{o}_{kind}"] = c.wo[o]
@@ -339,8 +350,8 @@ def equal_noise_advantage() -> Claim:
             f"wo = {wo_text('velocity_sensor')} rad/s, winners "
             f"{_names(best_by_kind['velocity_sensor'].values())}."
         ),
-        summary="SESO is faster, lags less and peaks less (tested here at equal noise)",
-        paper_value="",
+        summary="SESO is faster, lags less and peaks less (tested here at equal noise).",
+        paper_value="faster, less lag, less peaking (at equal wo)",
         our_value=f"SESO wins {n_won} of {len(best)} metrics ({', '.join(won) or 'none'})",
     )
 

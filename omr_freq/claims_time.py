@@ -79,6 +79,11 @@ def observer_transient(wo: float) -> float:
     return 10.0 / wo
 
 
+def _and(items: list[str]) -> str:
+    """Items joined as prose: "a", "a and b", "a, b and c"."""
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
 def _geomean(values: list[float]) -> float:
     return float(np.exp(np.mean(np.log(values))))
 
@@ -167,7 +172,7 @@ def fig6_no_posture_peaking() -> Claim:
         f"and without the {x0:g} m posture error, and max |e_f| not above its initial value "
         f"|e_f(0)| = {step:g} N; TESO, for contrast, above it",
         verdict="holds" if holds else "fails",
-        explanation=why + f" max |e_f| = {m['max_abs_estimation_error_teso']:.1f} N (TESO, "
+        explanation=why + f" Largest |e_f|: {m['max_abs_estimation_error_teso']:.1f} N (TESO, "
         f"{m['peak_over_initial_teso']:.1f} x the initial {step:g} N), "
         f"{m['max_abs_estimation_error_reso']:.2f} N (RESO), "
         f"{m['max_abs_estimation_error_seso']:.2f} N (SESO). The effect is structural, not a "
@@ -317,7 +322,7 @@ def fig8_accuracy_50pct() -> Claim:
         explanation=(
             f"{'Holds' if holds else 'Fails'}: SESO's max |e_f| is {red:.1f} % below TESO's, "
             f"as its first-order F -> F^ lags less at {sine.omega:g} rad/s. "
-            f"max |e_f| = {err['teso']:.3f} N (TESO), {err['reso']:.3f} N (RESO), "
+            f"Largest |e_f|: {err['teso']:.3f} N (TESO), {err['reso']:.3f} N (RESO), "
             f"{err['seso']:.3f} N (SESO). The steady amplitudes |G(j w) - 1| A from the transfer "
             f"functions are {teso_ss:.3f} and {seso_ss:.3f} N "
             f"({100 * (1 - seso_ss / teso_ss):.1f} %), so the result is that of the frequency "
@@ -360,6 +365,12 @@ def _stochastic_measures(seed: int) -> dict[str, float]:
     return out
 
 
+#: The parts of Fig. 9's claim in words, as the explanation states them.
+_FIG9_WORDS = {
+    "trend": "follows the trend better",
+    "oscillates": "oscillates more",
+    "tracking": "tracks better",
+}
 _FIG9_PARTS = {
     "trend": lambda m, s="": m[f"rms_trend_error_seso{s}"] < m[f"rms_trend_error_teso{s}"],
     "oscillates": lambda m, s="": m[f"variation_rate_seso{s}"] > m[f"variation_rate_teso{s}"],
@@ -393,9 +404,15 @@ def fig9_stochastic() -> Claim:
     why = {
         "holds": "Holds: after the observers' transient SESO follows the trend better, "
         "oscillates more and tracks better on every seed.",
-        "partly": f"Partly: after the observers' transient ({t0:g} s) "
-        + ", ".join(f"'{k}' holds on {counts[k]}/{n} seeds" for k in _FIG9_PARTS)
-        + f"; the {' and '.join(failing)} part is not borne out.",
+        "partly": f"Partly: after the observers' transient (t >= {t0:g} s) SESO "
+        + "".join(
+            f"{_FIG9_WORDS[k]} on {counts[k]}/{n} seeds and "
+            for k in _FIG9_PARTS
+            if k not in failing
+        ).removesuffix(" and ")
+        + (", but " if len(failing) < len(_FIG9_PARTS) else "")
+        + " and ".join(f"{_FIG9_WORDS[k]} on only {counts[k]}/{n}" for k in failing)
+        + f": the {' and '.join(failing)} part is not borne out.",
         "fails": "Fails: after the observers' transient none of the three parts holds on any seed.",
     }[verdict]
     return _claim(
@@ -539,9 +556,9 @@ def theorem2_bound() -> Claim:
         failing.append("circle with the steady-state f_h")
     holds = not failing
     why = (
-        f"Fails: on {worst.case} |{worst.worst}| reaches {worst.observed[k]:.3g} against rho = "
-        f"{worst.bound[k]:.3g} ({worst.ratio_max:.2f} x) after the transient, a real "
-        f"counterexample; the printed bound fails on {', '.join(failing)}."
+        f"Fails: on the {worst.case} |{worst.worst}| reaches {worst.observed[k]:.3g} against "
+        f"rho = {worst.bound[k]:.3g} ({worst.ratio_max:.2f} x) after the transient, a real "
+        f"counterexample; the printed bound fails on {_and(['the ' + f for f in failing])}."
         if not holds
         else "Holds: the printed bound is not exceeded on any of the runs."
     )
