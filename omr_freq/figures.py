@@ -451,10 +451,32 @@ _SWEEP_LABELS = {
 }
 
 
+def _mark_refused(ax: Axes, sw: object, scale: float) -> None:
+    """Mark the values where a run was refused (its linearized loop is unstable: x) or diverged
+    (square) near the bottom of the axes, with the pairs named above, so that the missing ratio
+    is not a silent gap. A refused point breaks every ratio line, so its column is free."""
+    kinds = (("unstable", "x", "unstable, refused"), ("diverged", "s", "diverged"))
+    for attr, marker, word in kinds:
+        mask = np.asarray(getattr(sw, attr))
+        for k in np.flatnonzero(mask.any(axis=0)):
+            x = scale * sw.values[k]
+            names = ", ".join(f"{o.upper()}+{c.upper()}" for (o, c), m in zip(sw.pairs, mask[:, k],
+                              strict=True) if m)  # fmt: skip
+            trf = ax.get_xaxis_transform()  # x in data, y as a fraction of the axes
+            ax.plot([x], [0.05], ls="none", marker=marker, ms=8, mew=2.0, color="k", transform=trf,
+                    label=f"{names} {word}")  # fmt: skip
+            ax.text(x, 0.1, f"{names}\n{word}", transform=trf, rotation=90, ha="center",
+                    va="bottom", fontsize=7)  # fmt: skip
+            ax.margins(x=0.1)  # room for a mark at the end of the sweep
+
+
 def sensitivity_sweeps(sweeps: dict[str, object]) -> Figure:
     """TESO+LPD / SESO+NPD ratio of each tracking index along each sweep (> 1: SESO+NPD better).
 
-    ``sweeps`` maps a parameter name to an :class:`omr_freq.sensitivity.Sweep`.
+    ``sweeps`` maps a parameter name to an :class:`omr_freq.sensitivity.Sweep`. A value at which
+    a pair's run was refused as linearly unstable (``Sweep.unstable``) is marked x, one that
+    diverged (``Sweep.diverged``) with a square, each labelled with the pair: there the ratio is
+    missing.
     """
     n = len(sweeps)
     cols = 3
@@ -474,6 +496,7 @@ def sensitivity_sweeps(sweeps: dict[str, object]) -> Figure:
                 label=_INDEX_LABELS.get(name, name).split(" (")[0],
             )
         ax.axhline(1.0, color="k", lw=0.8, ls=":")
+        _mark_refused(ax, sw, scale)
         ax.set_xlabel(label)
         ax.grid(True, alpha=0.3)
     for ax in axs[n:]:

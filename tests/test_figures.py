@@ -140,3 +140,23 @@ def test_sensitivity_sweeps_figure():
     fig = figures.sensitivity_sweeps(sw)
     visible = [ax for ax in fig.axes if ax.get_visible()]
     assert len(visible) == 1 and len(visible[0].get_lines()) == 4 + 1, "4 indices and the 1-line"
+
+
+def test_sensitivity_sweeps_mark_refused_points():
+    """A run refused as linearly unstable gets a mark and its pair's name, not a silent gap."""
+    import dataclasses
+
+    from omr_freq import sensitivity
+
+    sw = sensitivity.sweep("coulomb_n", (0.0, 5.0), duration=2.0)
+    unstable = np.zeros_like(sw.unstable)
+    unstable[1, 1] = True  # SESO+NPD at 5 N
+    ind = np.array(sw.indices)
+    ind[1, 1, :] = np.nan
+    refused = dataclasses.replace(sw, indices=ind, unstable=unstable)
+    fig = figures.sensitivity_sweeps({"coulomb_n": refused})
+    ax = next(a for a in fig.axes if a.get_visible())
+    marks = [ln for ln in ax.get_lines() if ln.get_marker() == "x"]
+    assert len(marks) == 1 and list(marks[0].get_xdata()) == [5.0], "one mark at the refused 5 N"
+    texts = " ".join(t.get_text() for t in ax.texts)
+    assert "SESO+NPD" in texts and "unstable" in texts and "TESO+LPD" not in texts
