@@ -18,6 +18,7 @@ import platform
 import re
 import subprocess
 import tempfile
+import textwrap
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
@@ -27,6 +28,13 @@ from matplotlib.figure import Figure
 
 from . import experiments, figures, metrics
 from .claims import Claim, evaluate_claims
+from .claims_noise import LOOP as NOISE_LOOP
+from .claims_noise import PRIMARY as NOISE_PRIMARY
+from .claims_noise import SAME_N as NOISE_SAME_N
+from .claims_noise import SEC4_LOOP, metric_groups, metric_winners
+from .claims_noise import SENSORS as NOISE_SENSORS
+from .claims_noise import TS_S as NOISE_TS_S
+from .claims_noise import WO as NOISE_WO
 from .claims_time import PAPER_TABLE2, PAPER_TABLE3
 from .discrete import TsSweep
 from .errors import ReportError
@@ -34,11 +42,11 @@ from .experiments import RealRobotResults, TimeDomainResults
 from .frequency import FrequencyComparison, compare, sweep_wo
 from .io import atomic_path, check_writable
 from .montecarlo import CampaignResult
-from .noise import EqualNoiseComparison
+from .noise import EqualNoiseComparison, SensorModel
 from .params import CHANNELS, OBSERVERS, RobotParams, check_wo
 from .robustness import INDICES, summary_dict, win_fraction
 from .scenarios import SCENARIOS
-from .sensitivity import REALISTIC
+from .sensitivity import REALISTIC, Sweep
 from .simulate import SimulationResult
 from .stability import THEOREM1_DERIVATION, THEOREM2_DERIVATION, BoundCheck
 from .symbolic import derive, to_typst
@@ -158,7 +166,7 @@ SHOWN_IN: Mapping[str, str] = MappingProxyType({
     "npd-contribution": "sec-tracking",
     "fig11-teso-initial-peaking": "fig-dist_circle",
     "fig12-square-corners": "fig-err_square",
-    "remark1-lower-gains": "sec-relate",
+    "remark1-lower-gains": "sec-noise",
     "tables-realistic-robot": "sec-sampled",
     "seso-noise-drawback": "sec-noise",
     "equal-noise-advantage": "sec-equal-noise",
@@ -185,6 +193,16 @@ def first_sentence(text: str) -> str:
         if word not in _ABBREVIATIONS:
             return text[: m.end()]
     return text
+
+
+def _verdict_why(c: Claim) -> str:
+    """The verdict, coloured, and the first sentence of the explanation, without saying the
+    verdict twice when the explanation opens with it ("Fails: ...", "Holds in ...")."""
+    why = first_sentence(c.explanation)
+    m = re.match(rf"{c.verdict}\b(:?)\s*", why, flags=re.IGNORECASE)
+    if m is None:
+        return f"{_verdict_mark(c.verdict)}: {_s(why)}"
+    return f"{_verdict_mark(c.verdict)}{m.group(1)} {_s(why[m.end() :])}"
 
 
 def claim_label(claim_id: str) -> str:
@@ -332,6 +350,44 @@ $ hat(F)/Y = {to_typst(d.measurement_tf_wo)}, quad hat(F)/T = {to_typst(d.input_
     return "\n".join(parts)
 
 
+def _noise_claims_text(by_id: Mapping[str, Claim]) -> str:
+    """Remark 1's "lower gains" and the noise drawback at equal wo, from the ledger."""
+    parts = []
+    gains = by_id.get("remark1-lower-gains")
+    if gains is not None:
+        parts.append(
+            f'Remark 1\'s "much lower gains" (ledger, `remark1-lower-gains`): {_verdict_why(gains)}'
+        )
+    drawback = by_id.get("seso-noise-drawback")
+    if drawback is not None:
+        m = drawback.measured
+        sec4 = f"{NOISE_PRIMARY}_sec4_loop"
+        cases = [(k, _sensor_label(k, sensor)) for k, sensor in NOISE_SENSORS.items()]
+        cases.append((sec4, f"{_sensor_label(NOISE_PRIMARY, NOISE_SENSORS[NOISE_PRIMARY])}, "
+                            "Sec. 4 loop"))  # fmt: skip
+        rows = [
+            [label, *(_num(m[f"std_F_hat_{o}_{k}"], 3) for o in OBSERVERS),
+             _num(m[f"ratio_seso_teso_{k}"], 3)]
+            for k, label in cases if f"std_F_hat_seso_{k}" in m
+        ]  # fmt: skip
+        zeta = m.get(f"min_damping_seso_{sec4}", math.nan)
+        head = ["sensors", *(f"{o.upper()}: std F^ (N)" for o in OBSERVERS), "SESO / TESO"]
+        parts.append(
+            f"In the closed loop (the experiment's LPD, $K_p$ = {NOISE_LOOP.Kp:g}, $K_d$ = "
+            f"{NOISE_LOOP.Kd:g}; $T_s$ = {1e3 * NOISE_TS_S:g} ms; motion-capture position noise "
+            f"{1e3 * NOISE_SENSORS[NOISE_PRIMARY].sigma_q_m:g} mm) every observer at $omega_o$ = "
+            f"{NOISE_WO:g} rad/s passes this noise into $hat(F)$, for the sensor cases of the "
+            "equal-noise comparison (velocity from the filtered position first, the paper's "
+            "arrangement) and, last, the primary sensors in the Sec. 4 loop ($K_p$ = "
+            f"{SEC4_LOOP.Kp:g}, $K_d$ = {SEC4_LOOP.Kd:g}), where SESO's loop has a pole pair of "
+            f"damping ratio {zeta:.3f}: a resonance, not a measure of noise.\n"
+            "#[#set text(size: 8pt)\n"
+            + _table(head, rows)
+            + f"]\nLedger, `seso-noise-drawback`: {_verdict_why(drawback)}"
+        )
+    return "\n\n".join(parts)
+
+
 def _params_table(p: RobotParams) -> str:
     rows = [
         ["m", _num(p.m), "kg"], ["Iv", _num(p.Iv), "kg m^2"], ["r", _num(p.r), "m"],
@@ -427,9 +483,49 @@ def _bounds_table(checks: Sequence[BoundCheck]) -> str:
     )
 
 
+def _theorem2_steady_text(claim: Claim | None, tolerance: float) -> str:
+    """Theorem 2 on the circle with the steady-state f_h, from the ledger (not in the table)."""
+    if claim is None or "ratio_circle_steady_f_h" not in claim.measured:
+        return ""
+    m = claim.measured
+    ratio = m["ratio_circle_steady_f_h"]
+    mark = _verdict_mark("holds" if ratio <= 1 + tolerance else "fails")
+    return (
+        _s(
+            f"The circle with the steady-state f_h (sup |F'| on t >= {m['steady_f_h_from_s']:g} s, "
+            "after the start-up, instead of over the whole run; E observed from "
+            f"{m['steady_window_from_s']:.2f} s on): observed / rho = {ratio:.3f}, "
+        )
+        + f"{mark}"
+        + _s(
+            f"; the derived bound's ratio there is {m['derived_ratio_circle_steady_f_h']:.3f}. "
+            "Ledger, theorem2-bound: "
+        )
+        + _verdict_why(claim)
+    )
+
+
+def _tracking_claims_text(by_id: Mapping[str, Claim]) -> str:
+    """The ledger's word on the NPD's share and on the square's corners (Fig. 12)."""
+    parts = []
+    for cid, what in (
+        ("npd-contribution", "What the NPD adds"),
+        ("fig12-square-corners", "At the square's corners (the square's tracking errors below)"),
+    ):
+        c = by_id.get(cid)
+        if c is not None:
+            parts.append(f"{_s(what)} (ledger, `{cid}`): {_verdict_why(c)}")
+    return "\n\n".join(parts)
+
+
 def _time_domain_section(
-    fig_paths: dict[str, str], td: TimeDomainResults, captions: Captions
+    fig_paths: dict[str, str],
+    td: TimeDomainResults,
+    captions: Captions,
+    by_id: Mapping[str, Claim] | None = None,
 ) -> str:
+    by_id = by_id or {}
+    tol = min((c.tolerance for c in td.bounds), default=0.0)
     figs = "\n".join(
         f'#figure(image("{fig_paths[key]}", width: {width}), caption: [{_s(caption)}]) <fig-{key}>'
         for key, width, caption in captions
@@ -453,11 +549,14 @@ sinusoid, where every observer keeps a steady amplitude error).
 The paper's experiments give, for TESO+LPD / SESO+NPD, IAExy 1.1194 / 0.2669 and 1.0624 /
 0.3110 m s (circle / square): our simulated absolute values are smaller (no friction, noise,
 sampling or delay in the model), so the ledger compares ratios and orderings.
+{_tracking_claims_text(by_id)}
 
 {figs}
 
 == Theorems 1 and 2 <sec-theorems>
 {_bounds_table(td.bounds)}
+{_theorem2_steady_text(by_id.get("theorem2-bound"), tol)}
+
 {_prose(THEOREM1_DERIVATION)}
 
 {_prose(THEOREM2_DERIVATION)}
@@ -511,7 +610,9 @@ def _real_robot_figures(rr: RealRobotResults) -> dict[str, Figure]:
     return {
         "dbode": figures.discrete_bode(list(rr.discrete_responses)),
         "tssweep": figures.ts_sweep(rr.sweep),
-        "eqnoise": figures.equal_noise(rr.equal_noise),
+        "eqnoise": figures.equal_noise(
+            {textwrap.fill(_sensor_label(k, c.sensor), 22): c for k, c in rr.equal_noise.items()}
+        ),
         "sweeps": figures.sensitivity_sweeps(rr.sweeps),
     }
 
@@ -526,20 +627,199 @@ def _dc_gain_table(sweep: TsSweep, Ts: float) -> str:
     return _table(head, rows)
 
 
+_FILTER_METHODS = {"tustin": "Tustin", "zoh": "zero-order hold"}
+
+
+def _sensor_label(kind: str, sensor: SensorModel) -> str:
+    """A sensor case in a few words, for tables."""
+    if sensor.kind == "velocity_sensor":
+        text = f"{sensor.sigma_v_m_s:g} m/s velocity sensor"
+    elif sensor.velocity_filter_rad_s is None:
+        text = "unfiltered difference"
+    else:
+        text = f"{sensor.velocity_filter_rad_s:g} rad/s filtered difference"
+    return text + (" (primary)" if kind == NOISE_PRIMARY else "")
+
+
+def _sensor_text(kind: str, sensor: SensorModel, Ts: float) -> str:
+    """A sensor case in a sentence: where the position and the velocity come from."""
+    pos = f"the position from the motion capture ({1e3 * sensor.sigma_q_m:g} mm)"
+    if sensor.kind == "velocity_sensor":
+        vel = (
+            f"the velocity from an assumed separate sensor of {sensor.sigma_v_m_s:g} m/s noise "
+            "(the paper's robot has none)"
+        )
+    elif sensor.velocity_filter_rad_s is None:
+        vel = (
+            "the velocity from its unfiltered backward difference (q_k - q_(k-1))/Ts (an "
+            "arrangement the paper did not use; it bounds what a filter buys)"
+        )
+    else:
+        zeta = sensor.velocity_filter_damping
+        shape = "Butterworth" if math.isclose(zeta, 1 / math.sqrt(2)) else f"zeta = {zeta:g}"
+        method = _FILTER_METHODS.get(sensor.velocity_filter_method, sensor.velocity_filter_method)
+        vel = (
+            f"the velocity from a second-order {shape} differentiator of it, "
+            f"s wf^2/(s^2 + 2 zeta wf s + wf^2) with wf = {sensor.velocity_filter_rad_s:g} rad/s "
+            f"({method}, Ts = {1e3 * Ts:g} ms; the paper names a second-order low-pass filter, "
+            "not its cut-off: the realistic robot's is assumed)"
+        )
+    role = "the paper's arrangement" if kind == NOISE_PRIMARY else "a variant"
+    return f"{_sensor_label(kind, sensor)}: {role}, {pos} and {vel}"
+
+
+def _peak_text(x: float) -> str:
+    # Below SAME_N a peak is the integration error of two runs (claims_noise): print it as zero.
+    return "0" if x < NOISE_SAME_N else _num(x, 3)
+
+
 def _equal_noise_table(eq: dict[str, EqualNoiseComparison]) -> str:
     rows = []
     for kind, c in eq.items():
+        _, peaks = metric_winners(c)
         for o in OBSERVERS:
             rows.append([
-                kind.replace("_", " "), o.upper(), _num(c.wo[o], 4), _num(c.std_F_hat_N[o], 4),
-                _num(c.bandwidth[o], 4), f"{c.phase_deg[o][-1]:.1f}", _num(c.rise_time[o], 3),
+                _sensor_label(kind, c.sensor), o.upper(), _num(c.wo[o], 4),
+                _num(c.std_F_hat_N[o], 4), _num(c.bandwidth[o], 4), f"{c.phase_deg[o][-1]:.1f}",
+                _num(c.rise_time[o], 3), _peak_text(peaks[o]["posture_peak"]),
+                _peak_text(peaks[o]["velocity_peak"]),
             ])  # fmt: skip
     w = next(iter(eq.values())).omega_eval[-1]
-    return _table(["velocity from", "observer", "wo (rad/s)", "std F^ (N)", "bandwidth (rad/s)",
-                   f"phase at {w:g} rad/s (deg)", "rise (s)"], rows)  # fmt: skip
+    head = ["velocity from", "observer", "wo (rad/s)", "std F^ (N)", "bandwidth (rad/s)",
+            f"phase at {w:g} rad/s (deg)", "rise (s)", "posture-error peak (N)",
+            "velocity-error peak (N)"]  # fmt: skip
+    return "#[\n#set text(size: 8pt)\n#set par(justify: false)\n" + _table(head, rows) + "]\n"
 
 
-def _sampled_section(fig_paths: dict[str, str], rr: RealRobotResults) -> str:
+def _names(observers: Iterable[str]) -> str:
+    """Observer names in the ledger's order, upper case."""
+    chosen = set(observers)
+    return ", ".join(o.upper() for o in OBSERVERS if o in chosen)
+
+
+def _equal_noise_verdict(eq: dict[str, EqualNoiseComparison], claim: Claim | None) -> str:
+    """The ledger's verdict on equal noise, then a table of who wins each group of metrics."""
+    rows = []
+    for kind, c in eq.items():
+        best, _ = metric_winners(c)
+        groups = metric_groups(c)
+        won = sum(v == "seso" for v in best.values())
+        rows.append([_sensor_label(kind, c.sensor), f"{won} of {len(best)}",
+                     *(_names(best[k] for k in keys) for keys in groups.values())])  # fmt: skip
+    head = ["velocity from", "SESO wins", *(f"{g}: won by" for g in groups)]
+    verdict = "" if claim is None else f"Ledger, `equal-noise-advantage`: {_verdict_why(claim)}\n"
+    return verdict + "#[\n#set text(size: 8pt)\n" + _table(head, rows) + "]\n"
+
+
+def _refused_text(sw: Sweep) -> list[str]:
+    """One sentence per pair whose runs along a sweep were refused as unstable or diverged."""
+    out = []
+    for p, (o, c) in enumerate(sw.pairs):
+        for mask, what in (
+            (sw.unstable, "refused: the linearized sampled loop is unstable"),
+            (sw.diverged, "diverged"),
+        ):
+            vals = sw.values[np.asarray(mask)[p]]
+            if vals.size:
+                at = ", ".join(f"{v:g}" for v in vals)
+                out.append(
+                    f"{o.upper()}+{c.upper()} at {sw.parameter} = {at} {sw.unit} is {what} "
+                    "(marked x, no ratio)."
+                )
+    return out
+
+
+def _sweeps_caption(sweeps: Mapping[str, Sweep]) -> str:
+    """The sweeps figure's caption: what is plotted, the least ratio, the refused points."""
+    first = next(iter(sweeps.values()))
+    (o0, c0), (o1, c1) = first.pairs[:2]
+    base, prop = f"{o0.upper()}+{c0.upper()}", f"{o1.upper()}+{c1.upper()}"
+    worst = (math.inf, "", "", 0.0, "")
+    below, refused = 0, []
+    for sw in sweeps.values():
+        adv = sw.advantage
+        below += int(np.sum(adv[np.isfinite(adv)] <= 1.0))
+        refused += _refused_text(sw)
+        if not np.isfinite(adv).any():
+            continue
+        k, i = np.unravel_index(np.nanargmin(adv), adv.shape)
+        if adv[k, i] < worst[0]:
+            worst = (float(adv[k, i]), sw.index_names[i], sw.parameter, sw.values[k], sw.unit)
+    text = (
+        f"How the {base} / {prop} ratio of each index moves along each sweep of the realistic "
+        f"robot ({first.scenario}; > 1: {prop} tracks better). "
+        + (
+            f"{prop} tracks better on every index at every point that ran"
+            if below == 0
+            else f"{prop} tracks no better at {below} (point, index) pairs"
+        )
+        + f"; the least ratio is {worst[0]:.2f} ({worst[1]} at {worst[2]} = {worst[3]:g} "
+        f"{worst[4]})."
+    )
+    return " ".join([text, *refused])
+
+
+def _realistic_claim_text(claim: Claim | None) -> str:
+    """Tables 2-3 on the realistic robot (ledger): verdict, why, ratios beside the paper's."""
+    if claim is None:
+        return ""
+    m = claim.measured
+    rows = [
+        [traj, idx, _num(m[f"paper_ratio_{traj}_{idx}"], 3), _num(m[f"ratio_{traj}_{idx}"], 3),
+         _num(m[f"ratio_{traj}_{idx}_estimated"], 3)]
+        for traj in ("circle", "square") for idx in INDICES
+        if f"paper_ratio_{traj}_{idx}" in m
+    ]  # fmt: skip
+    closer = "TESO's estimates" if m.get("closer_is_estimated") else "the measurements"
+    return f"""
+Tables 2-3 re-evaluated on this robot over {m.get("n_seeds", 0):g} noise seeds (ledger,
+`tables-realistic-robot`): {_verdict_why(claim)}
+TESO+LPD / SESO+NPD from the indices of the measured posture (as the experiment's, from
+OptiTrack), geometric means over the seeds, with the PD of TESO+LPD on the measured states and on
+TESO's estimated ones (a common implementation):
+#[#set text(size: 8pt)
+{_table(["trajectory", "index", "paper (experiment)", "ours, PD on measurements",
+         "ours, PD on TESO's estimates"], rows)}]
+{_s(f"Closer to the experiment: the PD on {closer} (log-ratio distance "
+    f"{m.get('log_distance_estimated', math.nan):.3f} on the estimates against "
+    f"{m.get('log_distance_measured', math.nan):.3f} on the measurements).")}
+"""  # fmt: skip
+
+
+def _sampled_summary(rr: RealRobotResults) -> str:
+    """How the realistic robot compares with the ideal sampled one and with the experiment."""
+    better = closer = below = total = 0
+    iae = {}
+    k = INDICES.index("iae_xy")
+    for traj, paper in (("circle", PAPER_TABLE2), ("square", PAPER_TABLE3)):
+        ind = {
+            (label, pair): rr.runs[(traj, label, pair)].tracking_indices()
+            for (t, label, pair) in rr.runs
+            if t == traj
+        }
+        base, prop = ind[("realistic", "teso+lpd")], ind[("realistic", "seso+npd")]
+        better += sum(prop[i] < base[i] for i in INDICES)
+        iae[traj] = (base["iae_xy"] / prop["iae_xy"], paper["teso_lpd"][k] / paper["seso_npd"][k])
+        for pair, key in (("teso+lpd", "teso_lpd"), ("seso+npd", "seso_npd")):
+            for i, name in enumerate(INDICES):
+                p, ideal = paper[key][i], ind[("ideal, sampled", pair)][name]
+                real = ind[("realistic", pair)][name]
+                closer += abs(math.log(real / p)) < abs(math.log(ideal / p))
+                below += real < p
+                total += 1
+    n = 2 * len(INDICES)
+    return _s(
+        "The table's indices are those of the true posture (noise seed 0). The realistic robot "
+        f"moves {closer} of our {total} absolute values towards the experiment's, and {below} of "
+        f"them stay below it. SESO+NPD is below TESO+LPD on {better} of the {n} indices; its "
+        f"IAExy advantage is {iae['circle'][0]:.2f} x on the circle and {iae['square'][0]:.2f} x "
+        f"on the square (the experiment's: {iae['circle'][1]:.2f} and {iae['square'][1]:.2f})."
+    )
+
+
+def _sampled_section(
+    fig_paths: dict[str, str], rr: RealRobotResults, by_id: Mapping[str, Claim]
+) -> str:
     rows = []
     for (traj, label, pair), r in rr.runs.items():
         m = r.tracking_indices()
@@ -569,32 +849,19 @@ per wheel, tanh-regularized) and a plant {100 * mm.rel_m:g} % heavier, with
 controller use. These values are assumptions: the paper states none of them.
 #[#set text(size: 7.5pt)
 {table}]
-The realistic robot moves our absolute values towards the experiment's but not onto them; the
-ordering of the pairs, and SESO+NPD's advantage of about three on IAExy, survive.
+{_sampled_summary(rr)}
+{_realistic_claim_text(by_id.get("tables-realistic-robot"))}
 #figure(image("{fig_paths["sweeps"]}", width: 100%),
-  caption: [How the TESO+LPD / SESO+NPD ratio of each index moves along each sweep of the
-  realistic robot (circle; > 1: SESO+NPD tracks better). A transport delay of 30-40 samples
-  is where SESO+NPD loses.]) <fig-sweeps>
+  caption: [{_s(_sweeps_caption(rr.sweeps))}]) <fig-sweeps>
 """
 
 
-_SENSOR_TEXT = {"velocity_sensor": "a velocity sensor", "position_only": "the position"}
-
-
-def _equal_noise_verdict(eq: dict[str, EqualNoiseComparison]) -> str:
-    parts = []
-    for kind, c in eq.items():
-        best = c.best()
-        won = [k for k, v in best.items() if v == "seso"]
-        winners = sorted(set(best.values()))
-        parts.append(
-            f"with velocity from {_SENSOR_TEXT.get(kind, kind)}, SESO wins {len(won)} of "
-            f"{len(best)} metrics (winners: {', '.join(w.upper() for w in winners)})"
-        )
-    return _s("At equal noise, " + "; ".join(parts) + ".")
-
-
-def _real_robot_section(fig_paths: dict[str, str], rr: RealRobotResults) -> str:
+def _real_robot_section(
+    fig_paths: dict[str, str], rr: RealRobotResults, by_id: Mapping[str, Claim]
+) -> str:
+    eq = rr.equal_noise
+    ref = eq[NOISE_PRIMARY] if NOISE_PRIMARY in eq else next(iter(eq.values()))
+    cases = "\n".join(f"+ {_s(_sensor_text(k, c.sensor, c.Ts))}." for k, c in eq.items())
     return f"""
 = On a real robot: sampling and measurement noise
 The paper ran its control law in MATLAB over WiFi at an unstated rate, measured position with
@@ -619,20 +886,28 @@ hold, which treats the position as held between samples):
 {_dc_gain_table(rr.sweep, rr.Ts_s)}
 
 == The noise trade-off at equal noise <sec-equal-noise>
-The paper names noise tolerance as SESO's only drawback without a number (ledger:
-`seso-noise-drawback`). Here every observer is tuned to pass the same noise into $hat(F)$ as SESO at
-$omega_o$ = 5 rad/s, in the paper's LPD loop ($T_s$ = {1e3 * rr.Ts_s:g} ms, position noise 2 mm;
-velocity either from its own sensor with 0.01 m/s noise, an assumption, or formed from the same
-position by a backward difference). Then lag and speed are compared (ledger:
-`equal-noise-advantage`).
-{_equal_noise_table(rr.equal_noise)}
+The paper names noise tolerance as SESO's only drawback without a number; the frequency chapter
+measures it at equal $omega_o$ (ledger: `seso-noise-drawback`). Here every observer is tuned to
+pass the same noise std into $hat(F)$ as {ref.reference.upper()} at $omega_o$ =
+{ref.wo_ref:g} rad/s, in the experiment's LPD loop ($K_p$ = {ref.Kp:g}, $K_d$ = {ref.Kd:g}) at
+$T_s$ = {1e3 * ref.Ts:g} ms, for {len(eq)} sensor cases, the primary one first:
+{cases}
+
+Then phase lag, response speed and the peaking caused by the initial estimation errors of
+Figs. 6-7 are compared at each observer's matched $omega_o$ (ledger: `equal-noise-advantage`; a
+peak below {NOISE_SAME_N:g} N, the integration error, is 0).
+{_equal_noise_table(eq)}
 #figure(image("{fig_paths["eqnoise"]}", width: 80%),
-  caption: [Bandwidth and phase lag at equal noise: the observer with the least noise per unit of
-  bandwidth can afford the highest $omega_o$.]) <fig-eqnoise>
-{_equal_noise_verdict(rr.equal_noise)} SESO's direct feed-through of the velocity
-innovation passes white noise unfiltered, so matching its noise lets TESO and RESO raise
-$omega_o$ until they are at least as fast: its advantage at equal $omega_o$ is bought with noise.
-{_sampled_section(fig_paths, rr)}
+  caption: [Bandwidth and phase lag at equal noise, per sensor case (velocity from): the observer
+  with the least noise per unit of bandwidth can afford the highest $omega_o$.]) <fig-eqnoise>
+{_equal_noise_verdict(eq, by_id.get("equal-noise-advantage"))}
+SESO's direct feed-through of the velocity innovation passes the velocity's noise without roll-off,
+so at its noise TESO and RESO can afford a higher $omega_o$, which buys them bandwidth and phase. It
+does not buy them SESO's freedom from peaking: neither initial error enters SESO's disturbance error
+(Eq. 12), so its peaks are zero at any $omega_o$, as RESO's posture-error peak is (up to the
+integration error), while TESO's peaks grow as $omega_o^2$ and RESO's velocity-error peak as
+$omega_o$.
+{_sampled_section(fig_paths, rr, by_id)}
 """
 
 
@@ -713,10 +988,11 @@ def typst_source(
     built = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     commit = _commit()  # two git calls: once per report
     version_rows = [[k, val] for k, val in v.items()] + [["commit", commit], ["built", built]]
+    by_id = {c.id: c for c in claims}
     chapters = (
-        _time_domain_section(fig_paths, td, td_captions) if td is not None else "",
+        _time_domain_section(fig_paths, td, td_captions, by_id) if td is not None else "",
         _robustness_section(fig_paths, mc, mc_accuracy) if mc is not None else "",
-        _real_robot_section(fig_paths, rr) if rr is not None else "",
+        _real_robot_section(fig_paths, rr, by_id) if rr is not None else "",
     )
     body = _body(fig_paths, claims, cmp, params, chapters, version_rows)
     labels = frozenset(_LABEL_DEF.findall(body))
@@ -766,6 +1042,7 @@ def _body(
 ) -> str:
     """Everything after the front table; ``chapters``: time domain, robustness, real robot."""
     seso = derive("seso")
+    by_id = {c.id: c for c in claims}
     time_domain, robustness, real_robot = chapters
     return f"""
 = What the paper claims
@@ -825,7 +1102,9 @@ SESO's noise gain tends to $M omega_o$ = {_num(cmp["seso"].noise_hf_gain, 4)} N 
 frequency (a constant: white velocity noise passes unattenuated into $hat(F)$), while TESO's and
 RESO's fall at -20 dB/decade. If velocity is formed by differentiating position, SESO's gain to
 position noise grows without bound (+20 dB/decade); a real robot needs the velocity filter the
-paper's experiments used, and the comparison at equal noise is left to a later chapter.
+paper's experiments used.
+
+{_noise_claims_text(by_id)}
 
 {time_domain}
 {robustness}

@@ -316,3 +316,25 @@ def test_frequency_claims_fill_the_front_table_with_closed_form_numbers():
     # Lag k atan(omega/wo): SESO (k = 1) removes 1 - 1/3 of TESO's (k = 3).
     assert by_id["fig5-phase-lag-reduction"].our_value.startswith(f"{100 * (1 - 1 / 3):.1f} %")
     assert by_id["eq15-seso-poles"].our_value == f"poles {-wo:.4g}, {-wo:.4g} rad/s"
+
+
+def test_noise_chapters_state_the_ledgers_verdicts(built):
+    """The noise sections list the sensor cases primary first and quote the ledger's verdicts,
+    not a verdict typed into the prose; the sweeps' caption names what was refused."""
+    from omr_freq.claims_noise import SENSORS
+
+    _, _, src = built
+    by_id = {c.id: c for c in evaluate_claims(5.0)}
+    sec = src[src.index("<sec-equal-noise>\n") : src.index("<sec-sampled>\n")]  # the headings
+    cases = re.findall(r'^\+ #"([^"]*)"', sec, flags=re.MULTILINE)
+    assert len(cases) == len(SENSORS) and "(primary)" in cases[0], cases
+    assert "the paper's arrangement" in cases[0] and all("a variant" in c for c in cases[1:])
+    for cid, where in (("equal-noise-advantage", sec), ("seso-noise-drawback", src),
+                       ("remark1-lower-gains", src), ("tables-realistic-robot", src),
+                       ("theorem2-bound", src)):  # fmt: skip
+        v = by_id[cid].verdict
+        assert re.search(rf"{cid}`?\)?: \"?#text\(fill: [^\[]*\[{v}\]", where), f"{cid} ({v})"
+    assert "bought with noise" not in src and "30-40 samples" not in src
+    end = src.index(" <fig-sweeps>\n")
+    caption = src[src.rindex("#figure", 0, end) : end]
+    assert "ratio" in caption and ("refused" in caption) == ("unstable" in caption)
