@@ -1,9 +1,10 @@
 """The loop margins held against the simulated robot: does the delay margin predict the delay at
 which the loop is lost?
 
-The realistic-robot sweeps (:mod:`omr_freq.sensitivity`) found SESO + NPD's advantage lost at a
-transport delay of 30-40 samples of 10 ms. :func:`omr_freq.margins.loop_margins` predicts a delay
-margin for every observer; here the simulated loop (:func:`omr_freq.sim.solve`, the nonlinear
+The realistic-robot sweeps (:mod:`omr_freq.sensitivity`) keep SESO + NPD ahead up to a transport
+delay of 30 samples of 10 ms and refuse the 40-sample point as linearly unstable.
+:func:`omr_freq.margins.loop_margins` predicts a delay margin for every observer; here the
+simulated loop (:func:`omr_freq.sim.solve`, the nonlinear
 robot of Eq. 1 sampled at 10 ms, voltages through B(theta)) is run with d samples of transport
 delay and the first d at which it is lost is found by bisection, in three cases:
 
@@ -403,8 +404,8 @@ def delay_margin_prediction() -> Claim:
         "excites the loop, and saturation turns a growing oscillation into a limit cycle. "
         f"For SESO the prediction is {seso['circle-realistic'].predicted_samples} samples "
         f"({1e3 * seso['circle-realistic'].predicted_margin_s:.0f} ms) with the velocity "
-        "differentiator, in the 30-40 samples where the realistic sweeps saw SESO + NPD's "
-        "advantage lost."
+        "differentiator: the realistic delay sweep's SESO + NPD point at 40 samples lies beyond "
+        "it and is refused as linearly unstable."
     )
     return _claim(
         id="delay-margin-prediction",

@@ -1071,8 +1071,9 @@ def _loop_delay_part(fig_paths: dict[str, str], ch: LoopChapter, claims: Sequenc
     head = ["observer", "case", "DM (ms)", "predicted", "turning", "linear", "simulated"]
     return f"""
 == The delay limit, predicted and simulated <sec-loop-delay>
-The realistic-robot sweeps lose SESO + NPD's advantage at a transport delay of 30-40 samples.
-The simulated loop (`omr_freq.sim`, the nonlinear robot sampled at {1e3 * ch.Ts:g} ms, the LPD
+The realistic-robot delay sweep (@sec-sampled) ends where the linearized loop of SESO + NPD is
+refused as unstable; this section predicts that limit from the margins. The simulated loop
+(`omr_freq.sim`, the nonlinear robot sampled at {1e3 * ch.Ts:g} ms, the LPD
 above) is run with $d$ samples of delay, and the first lost $d$ is found by bisection;
 {_s(LOST_RULE)}. The prediction is the first whole delay beyond the sampled loop's delay margin,
 over the channels (with the velocity differentiator for the realistic robot); "turning" adds the
