@@ -76,7 +76,12 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     sm.add_argument(
         "--plot", type=Path, default=None, help="write a figure of the run (.png, .svg or .pdf)"
     )
-    real = sm.add_argument_group(
+    _add_realism(sm, 'run an unstable sampled loop anyway (JSON: "stable": false)')
+
+
+def _add_realism(parser: argparse.ArgumentParser, allow_help: str) -> None:
+    """The "robot as built" options of ``simulate`` and ``montecarlo`` (:func:`_real_config`)."""
+    real = parser.add_argument_group(
         "the robot as built",
         "any of these runs the sampled-data loop (discrete observer, zero-order hold on u); "
         "--realistic sets OptiTrack noise (2 mm), a 30 rad/s velocity filter, 24 V saturation, "
@@ -100,11 +105,7 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
                       help="wheel voltage limit in V (0: none)")  # fmt: skip
     real.add_argument("--mismatch", type=float, default=None,
                       help="relative plant error of m, Iv and p1 (e.g. 0.1)")  # fmt: skip
-    real.add_argument(
-        "--allow-unstable",
-        action="store_true",
-        help='run an unstable sampled loop anyway (JSON: "stable": false)',
-    )
+    real.add_argument("--allow-unstable", action="store_true", help=allow_help)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -169,6 +170,22 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument(
         "--out", type=Path, default=None, help="write every run (.csv) or the whole result (.json)"
     )
+    mc.add_argument(
+        "--checkpoint",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="keep every completed chunk of runs in FILE; the same command with the same FILE "
+        "resumes an interrupted campaign (same numbers); a FILE of another campaign is refused",
+    )
+    mc.add_argument(
+        "--retries",
+        type=int,
+        default=None,
+        help="attempts after the first for a chunk lost with its worker or failing (default 3)",
+    )
+    mc.add_argument("--quiet", action="store_true", help="no progress bar or notes on stderr")
+    _add_realism(mc, "run unstable sampled loops anyway")
 
     r = sub.add_parser("report", help="build the PDF report")
     r.add_argument("--out", type=Path, default=Path("reports/omr_freq_report.pdf"))
@@ -243,12 +260,18 @@ def _json_number(v: float) -> float | None:
 _REAL_FLAGS = ("ts", "design", "delay", "noise_mm", "cutoff", "friction", "saturation", "mismatch")
 
 
-def _run_real(args: argparse.Namespace, robot: bool) -> object:
-    """The sampled-data run the ``simulate`` options describe (preset, then each override)."""
+def _sampled_asked(args: argparse.Namespace) -> bool:
+    """Whether the "robot as built" options ask for the sampled-data loop."""
+    return args.realistic or any(getattr(args, k) is not None for k in _REAL_FLAGS)
+
+
+def _real_config(args: argparse.Namespace, robot: bool) -> object:
+    """The :class:`~omr_freq.sensitivity.RealConfig` the "robot as built" options describe
+    (preset, then each override)."""
     from dataclasses import replace
 
     from .actuation import ModelMismatch, WheelFriction
-    from .sensitivity import IDEAL, REALISTIC, run_config
+    from .sensitivity import IDEAL, REALISTIC
 
     cfg = REALISTIC if args.realistic else IDEAL
     if args.ts is not None:
@@ -270,12 +293,21 @@ def _run_real(args: argparse.Namespace, robot: bool) -> object:
     if args.mismatch is not None:
         m = args.mismatch
         cfg = replace(cfg, mismatch=ModelMismatch(rel_m=m, rel_Iv=m, rel_p1=m))
-    if args.seed is not None:
-        cfg = replace(cfg, seed=args.seed)
     if not robot:  # a single channel has no wheels
         cfg = replace(cfg, friction=WheelFriction(), u_limit_v=None)
-    from .errors import UnstableLoopError
+    return cfg
 
+
+def _run_real(args: argparse.Namespace, robot: bool) -> object:
+    """The sampled-data run the ``simulate`` options describe."""
+    from dataclasses import replace
+
+    from .errors import UnstableLoopError
+    from .sensitivity import run_config
+
+    cfg = _real_config(args, robot)
+    if args.seed is not None:
+        cfg = replace(cfg, seed=args.seed)
     try:
         return run_config(
             args.scenario, args.observer, args.controller, cfg, allow_unstable=args.allow_unstable
@@ -300,7 +332,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         check_writable(args.plot, "--plot", FIGURE_SUFFIXES)
     sc = scenario(args.scenario)
     robot = sc.model == "robot"
-    sampled = args.realistic or any(getattr(args, k) is not None for k in _REAL_FLAGS)
+    sampled = _sampled_asked(args)
     if sampled:
         res = _run_real(args, robot)
         m = res.tracking_indices()
@@ -361,10 +393,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_montecarlo(args: argparse.Namespace) -> int:
+def _check_montecarlo(args: argparse.Namespace) -> None:
     from .errors import ParameterError, check_choice
-    from .io import atomic_path, check_writable
-    from .robustness import campaign_for, summary_dict
+    from .io import check_writable
     from .scenarios import SCENARIO_NAMES
 
     check_choice("scenario", args.scenario, SCENARIO_NAMES)
@@ -376,6 +407,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         )
     if args.jobs is not None and args.jobs <= 0:
         raise ParameterError(f"`--jobs` must be a positive integer, got {args.jobs}")
+    if args.retries is not None and args.retries < 0:
+        raise ParameterError(f"`--retries` must be a non-negative integer, got {args.retries}")
     if not 0 <= args.accuracy <= args.runs:
         raise ParameterError(
             f"`--accuracy` must be a number of draws in [0, --runs = {args.runs}], got "
@@ -383,18 +416,83 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         )
     if args.out is not None:
         check_writable(args.out, "--out", (".csv", ".json"))
-    from . import montecarlo
+    if args.checkpoint is not None:
+        check_writable(args.checkpoint, "--checkpoint")
 
-    campaign = campaign_for(args.scenario, args.uncertainty)
-    if args.jobs == 1:
-        result = montecarlo.run(campaign, args.runs, args.seed, "serial")
-    elif args.jobs is None:
-        result = montecarlo.run(campaign, args.runs, args.seed)
+
+def _montecarlo_campaign(args: argparse.Namespace) -> object:
+    """The campaign the options describe: the paper's continuous loop, or with the "robot as
+    built" options its sampled robot."""
+    from dataclasses import replace
+
+    from .robustness import campaign_for
+    from .scenarios import scenario
+
+    config = None
+    if _sampled_asked(args):
+        config = _real_config(args, scenario(args.scenario).model == "robot")
+    campaign = campaign_for(args.scenario, args.uncertainty, config)
+    return replace(campaign, allow_unstable=True) if args.allow_unstable else campaign
+
+
+def _interrupted(exc: object, argv: Sequence[str], checkpoint: Path | None) -> int:
+    """Say what an interrupt left and how to go on; the shell's 128 + signal."""
+    import shlex
+    import signal
+
+    name = signal.Signals(exc.signum).name  # type: ignore[attr-defined]
+    done = f"{exc.runs_done} of {exc.runs} runs done"  # type: ignore[attr-defined]
+    if checkpoint is not None:
+        again = shlex.join(["omr-freq", *argv])
+        msg = f"{done}, kept in {checkpoint}; resume with:\n  {again}"
     else:
-        from concurrent.futures import ProcessPoolExecutor
+        msg = f"{done} and not kept (no --checkpoint); add --checkpoint FILE to keep them"
+    print(f"omr-freq: interrupted by {name}: {msg}", file=sys.stderr)
+    return exc.exit_code  # type: ignore[attr-defined]
 
-        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-            result = montecarlo.run(campaign, args.runs, args.seed, pool)
+
+def _say_resume(args: argparse.Namespace, campaign: object) -> None:
+    """On stderr: how many runs a checkpoint of this campaign already holds."""
+    from . import montecarlo
+    from .checkpoint import differences, read_checkpoint
+
+    stored, records, _ = read_checkpoint(args.checkpoint)
+    if differences(stored, montecarlo.identity(campaign, args.seed)):
+        return  # run() refuses it, naming what differs
+    kept = sum(min(m["stop"], args.runs) - m["start"] for _, m in records
+               if m["start"] < args.runs)  # fmt: skip
+    print(f"omr-freq: resuming from {args.checkpoint}: {kept} of {args.runs} runs done",
+          file=sys.stderr)  # fmt: skip
+
+
+def _run_campaign(args: argparse.Namespace, campaign: object) -> object:
+    from . import montecarlo
+    from .runner import RETRIES
+
+    if args.checkpoint is not None and args.checkpoint.exists() and not args.quiet:
+        _say_resume(args, campaign)
+    executor = "serial" if args.jobs == 1 else args.jobs
+    result = montecarlo.run(
+        campaign, args.runs, args.seed, executor, progress=not args.quiet and sys.stderr.isatty(),
+        checkpoint=args.checkpoint, retries=RETRIES if args.retries is None else args.retries,
+    )  # fmt: skip
+    if result.retries and not args.quiet:
+        print(f"omr-freq: {result.retries} chunk attempt(s) retried after a lost worker or an "
+              "error; the numbers do not depend on it", file=sys.stderr)  # fmt: skip
+    return result
+
+
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from .errors import CampaignInterrupted
+    from .io import atomic_path
+    from .robustness import summary_dict
+
+    _check_montecarlo(args)
+    campaign = _montecarlo_campaign(args)
+    try:
+        result = _run_campaign(args, campaign)
+    except CampaignInterrupted as exc:
+        return _interrupted(exc, args.argv, args.checkpoint)
     summary = summary_dict(result)
     if args.accuracy:
         errors = result.accuracy(args.accuracy)
@@ -418,28 +516,36 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        print(
-            f"{args.scenario}: {args.runs} runs, seed {args.seed}, "
-            f"+-{100 * args.uncertainty:g} % on m, Iv, p1"
-        )
-        for pair, stats in summary["pairs"].items():
-            cells = "  ".join(
-                f"{k} {v['median']:.4g} [{v['q05']:.4g}, {v['q95']:.4g}]" for k, v in stats.items()
-            )
-            print(f"  {pair:9s} {cells}")
-        print(f"  (median [5 %, 95 %]; failed runs: {summary['failed_runs']})")
-        it = summary["integrator"]
-        print(f"  integrator: {it['method']} rtol {it['rtol']:g} atol {it['atol']:g}")
-        if "accuracy" in summary:
-            worst = max(
-                (v for v in summary["accuracy"]["max_q_error"].values() if v is not None),
-                default=math.nan,
-            )
-            print(
-                f"  largest |q| error over the first {args.accuracy} draws of every pair: "
-                f"{worst:.2e} (m, rad; against DOP853 at rtol 1e-10)"
-            )
+        _print_montecarlo(args, summary)
     return 0
+
+
+def _print_montecarlo(args: argparse.Namespace, summary: dict) -> None:
+    where = ""
+    if "sampled" in summary:
+        s = summary["sampled"]
+        where = f" (sampled, Ts = {s['Ts']:g} s, {s['design']})"
+    print(
+        f"{args.scenario}{where}: {args.runs} runs, seed {args.seed}, "
+        f"+-{100 * args.uncertainty:g} % on m, Iv, p1"
+    )
+    for pair, stats in summary["pairs"].items():
+        cells = "  ".join(
+            f"{k} {v['median']:.4g} [{v['q05']:.4g}, {v['q95']:.4g}]" for k, v in stats.items()
+        )
+        print(f"  {pair:9s} {cells}")
+    print(f"  (median [5 %, 95 %]; failed runs: {summary['failed_runs']})")
+    it = summary["integrator"]
+    print(f"  integrator: {it['method']} rtol {it['rtol']:g} atol {it['atol']:g}")
+    if "accuracy" in summary:
+        worst = max(
+            (v for v in summary["accuracy"]["max_q_error"].values() if v is not None),
+            default=math.nan,
+        )
+        print(
+            f"  largest |q| error over the first {args.accuracy} draws of every pair: "
+            f"{worst:.2e} (m, rad; against DOP853 at rtol 1e-10)"
+        )
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
@@ -893,6 +999,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        args.argv = list(sys.argv[1:] if argv is None else argv)  # what was asked, to repeat it
         code = _COMMANDS[args.command](args)
         sys.stdout.flush()  # a closed pipe shows here, inside the handler below
         return code

@@ -11,6 +11,9 @@ import math
 from collections.abc import Iterable
 
 __all__ = [
+    "CampaignError",
+    "CampaignInterrupted",
+    "CheckpointError",
     "OmrFreqError",
     "ParameterError",
     "ReportError",
@@ -90,6 +93,69 @@ class SimulationError(OmrFreqError, RuntimeError):
     def __init__(self, message: str, t: float | None = None) -> None:
         self.t = t
         super().__init__(message if t is None else f"{message} (at t = {t:.6g} s)")
+
+
+class CheckpointError(ParameterError):
+    """A campaign checkpoint cannot be used: corrupted, not a checkpoint, in use, or written by
+    another campaign (the message says what differs and the fix)."""
+
+
+class CampaignError(OmrFreqError, RuntimeError):
+    """A chunk of a campaign failed every attempt (a lost worker, an unexpected exception).
+
+    Parameters
+    ----------
+    message
+        What failed, the runs of the chunk, the cause and what was kept.
+    chunk
+        Index of the chunk.
+    runs
+        ``(first, last + 1)``: the run indices of the chunk.
+    attempts
+        How many times the chunk was tried.
+    runs_done
+        Runs completed (and, with a checkpoint, kept) when the campaign stopped.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        chunk: int = -1,
+        runs: tuple[int, int] = (0, 0),
+        attempts: int = 0,
+        runs_done: int = 0,
+    ) -> None:
+        self.chunk = chunk
+        self.runs = runs
+        self.attempts = attempts
+        self.runs_done = runs_done
+        super().__init__(message)
+
+    def __reduce__(self) -> tuple[type, tuple[object, ...]]:
+        return (type(self), (str(self), self.chunk, self.runs, self.attempts, self.runs_done))
+
+
+class CampaignInterrupted(KeyboardInterrupt):
+    """A campaign stopped by SIGINT or SIGTERM; what was completed is kept in its checkpoint.
+
+    A ``KeyboardInterrupt`` (not an :class:`OmrFreqError`), so ``except Exception`` does not
+    swallow an interrupt. ``signum`` is the signal, ``runs_done`` of ``runs`` completed, and
+    ``checkpoint`` the file that keeps them (None: nothing kept).
+    """
+
+    def __init__(
+        self, signum: int, runs_done: int = 0, runs: int = 0, checkpoint: str | None = None
+    ) -> None:
+        self.signum = signum
+        self.runs_done = runs_done
+        self.runs = runs
+        self.checkpoint = checkpoint
+        super().__init__(f"interrupted by signal {signum}: {runs_done} of {runs} runs done")
+
+    @property
+    def exit_code(self) -> int:
+        """128 + the signal number (130 for SIGINT, 143 for SIGTERM), as a shell reports it."""
+        return 128 + int(self.signum)
 
 
 class ReportError(OmrFreqError, RuntimeError):

@@ -6,7 +6,9 @@ transport delay, position noise, velocity-filter cut-off, Coulomb friction, mode
 a base :class:`RealConfig` and returns the tracking indices of TESO + LPD and SESO + NPD (the
 paper's two experimental loops) and their ratio, the "advantage" (> 1: SESO + NPD better).
 :func:`all_sweeps` runs the default set (small enough for the PDF report: 30 circle runs of each
-pair, a few seconds on 2 cores).
+pair, a few seconds on 2 cores). Every sweep is a campaign (:mod:`omr_freq.montecarlo`) of one run
+per value: the sampled :class:`~omr_freq.sim.spec.Loop` of :func:`real_loop` for each value and
+pair, solved by :func:`omr_freq.sim.solve.solve`, on any executor.
 
 Choices made where the paper is silent, stated once (every one a field of :class:`RealConfig`):
 
@@ -24,7 +26,6 @@ Choices made where the paper is silent, stated once (every one a field of :class
 
 from __future__ import annotations
 
-import math
 from concurrent.futures import Executor
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -32,6 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from . import montecarlo
 from .actuation import (
     OPTITRACK,
     Actuators,
@@ -42,17 +44,12 @@ from .actuation import (
 )
 from .controllers import make_controller
 from .discrete import DESIGNS, Design, check_Ts
-from .errors import (
-    ParameterError,
-    SimulationError,
-    UnstableLoopError,
-    check_choice,
-    check_positive,
-)
+from .errors import ParameterError, check_choice, check_positive
 from .params import OBSERVERS
 from .sampled import PdSource, SampledResult, run_sampled
 from .scenarios import SCENARIO_NAMES
 from .scenarios import scenario as get_scenario
+from .sim.spec import Loop, Sampling
 
 __all__ = [
     "IDEAL",
@@ -66,9 +63,11 @@ __all__ = [
     "Sweep",
     "all_sweeps",
     "default_values",
+    "real_loop",
     "run_config",
     "run_real",
     "sweep",
+    "sweep_campaign",
 ]
 
 Array = NDArray[np.float64]
@@ -316,6 +315,47 @@ def run_config(
     )
 
 
+def real_loop(
+    scenario_name: str,
+    observer: str | None = None,
+    controller: str | None = None,
+    config: RealConfig | None = None,
+    *,
+    duration: float | None = None,
+    pd_on: PdSource = "measured",
+) -> Loop:
+    """The sampled :class:`~omr_freq.sim.spec.Loop` of a scenario on the robot ``config``
+    describes (default :data:`REALISTIC`): what :func:`omr_freq.sim.solve.solve` and the
+    campaigns run.
+
+    As :func:`run_config`: observer and controller default to the scenario's (``"lpd"`` is its
+    LPD); a random disturbance and the sensor noise are drawn from ``config.seed``; a channel
+    scenario takes no friction and no saturation. The stability check is the campaign's
+    (:func:`omr_freq.montecarlo.unstable_message`).
+    """
+    config = REALISTIC if config is None else config
+    if not isinstance(config, RealConfig):
+        raise ParameterError(f"`config` must be a RealConfig, got {config!r}")
+    check_choice("scenario", scenario_name, SCENARIO_NAMES)
+    sc = get_scenario(scenario_name)
+    sc = sc.with_seed(config.seed) if sc.seeded else sc
+    robot = sc.model == "robot"
+    base = montecarlo.scenario_loop(
+        sc, observer or sc.default_observer, controller or sc.default_controller
+    )
+    return base.replace(
+        duration=sc.duration if duration is None else duration,
+        plant=config.mismatch.apply(base.observer.params),
+        friction=config.friction if robot else WheelFriction(),
+        actuation="voltage" if robot else "force",
+        actuators=Actuators(
+            u_limit_v=config.u_limit_v if robot else None, delay_samples=config.delay_samples
+        ),
+        sampling=Sampling(config.Ts, config.design, config.sensors, config.seed),
+        pd_on=pd_on,
+    )
+
+
 # --- sweeps ----------------------------------------------------------------------------------
 
 
@@ -430,23 +470,6 @@ class Sweep:
         return "\n".join(lines)
 
 
-def _task(args: tuple) -> tuple[list[float], float, str, bool]:
-    """One run of a sweep (module level, so a process pool can pickle it): indices, saturation,
-    message, refused as unstable."""
-    scenario_name, observer, controller, config, duration = args
-    try:
-        r = run_config(scenario_name, observer, controller, config, duration=duration)
-    except UnstableLoopError as exc:
-        return [math.nan] * len(INDICES), math.nan, str(exc), True
-    except SimulationError as exc:
-        return [math.nan] * len(INDICES), math.nan, str(exc), False
-    ind = r.tracking_indices()
-    names = INDICES if r.is_robot else tuple(f"{k}_{r.channels[0]}" for k in ("iae", "mae"))
-    vals = [ind[n] for n in names] + [math.nan] * (len(INDICES) - len(names))
-    sat = float(r.saturation_fraction.max()) if r.is_robot else 0.0
-    return vals, sat, "", False
-
-
 def sweep(
     parameter: str,
     values: tuple[float, ...] | list[float] | Array | None = None,
@@ -504,13 +527,21 @@ def sweep(
     configs = [base.with_value(parameter, float(v)) for v in vals]  # validates every value
     if executor is not None and not isinstance(executor, Executor):
         raise ParameterError(f"`executor` must be a concurrent.futures.Executor, got {executor!r}")
-    tasks = [(scenario, o, c, cfg, duration) for o, c in pairs for cfg in configs]
-    results = list(executor.map(_task, tasks) if executor is not None else map(_task, tasks))
+    res = montecarlo.run(
+        sweep_campaign(scenario, pairs, configs, duration), runs=vals.size,
+        executor="serial" if executor is None else executor, progress=False,
+        on_failure="record",
+    )  # fmt: skip
     n_p, n_v = len(pairs), vals.size
-    ind = np.array([r[0] for r in results], dtype=float).reshape(n_p, n_v, len(INDICES))
-    sat = np.array([r[1] for r in results], dtype=float).reshape(n_p, n_v)
-    msgs = [r[2] for r in results]
-    refused = np.array([r[3] for r in results], dtype=bool).reshape(n_p, n_v)
+    ind = np.stack([np.column_stack([res.metric(k, *pair) for k in INDICES]) for pair in pairs])
+    sat = np.stack([res.metric("saturation_fraction_max", *pair) for pair in pairs])
+    msgs = [["" for _ in range(n_v)] for _ in range(n_p)]
+    refused = np.zeros((n_p, n_v), dtype=bool)
+    for i, o, c, t, cause in res.failures:
+        p = pairs.index((o, c))
+        refused[p, i] = cause.startswith("refused: ")
+        msgs[p][i] = cause.removeprefix("refused: ") if refused[p, i] else (
+            f"the run failed: {cause} (at t = {t:.6g} s)")  # fmt: skip
     return Sweep(
         parameter=parameter,
         unit=_UNITS[parameter],
@@ -520,11 +551,26 @@ def sweep(
         index_names=INDICES,
         indices=ind,
         saturation_fraction=sat,
-        diverged=np.array([m != "" for m in msgs]).reshape(n_p, n_v) & ~refused,
-        messages=tuple(tuple(msgs[p * n_v : (p + 1) * n_v]) for p in range(n_p)),
+        diverged=np.array([[m != "" for m in row] for row in msgs]) & ~refused,
+        messages=tuple(tuple(row) for row in msgs),
         base=base,
         duration=float(get_scenario(scenario).duration if duration is None else duration),
         unstable=refused,
+    )
+
+
+def sweep_campaign(
+    scenario: str,
+    pairs: tuple[tuple[str, str], ...],
+    configs: list[RealConfig],
+    duration: float | None = None,
+) -> montecarlo.Campaign:
+    """A sweep as a campaign: run k of each pair is the sampled loop of ``configs[k]``
+    (:func:`real_loop`), nothing drawn, tolerances those of :func:`run_config`."""
+    loops = {(o, c): tuple(real_loop(scenario, o, c, cfg, duration=duration) for cfg in configs)
+             for o, c in pairs}  # fmt: skip
+    return montecarlo.Campaign(
+        get_scenario(scenario), loops=loops, noise=False, method="DOP853", rtol=1e-9, atol=1e-12
     )
 
 

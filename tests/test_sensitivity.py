@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
-from dataclasses import FrozenInstanceError
+from dataclasses import FrozenInstanceError, replace
 
 import numpy as np
 import pytest
@@ -23,6 +23,8 @@ from omr_freq.sensitivity import (
     Sweep,
     all_sweeps,
     default_values,
+    real_loop,
+    run_config,
     run_real,
     sweep,
 )
@@ -197,7 +199,6 @@ def test_sweep_records_unstable_loops() -> None:
     assert np.all(np.isfinite(s.indices[~s.unstable])), "finished runs must be finite"
     assert "unstable" in s.messages[1][1] and "delay 40 samples" in s.messages[1][1]
     from omr_freq.errors import SimulationError
-    from omr_freq.sensitivity import run_config
 
     with pytest.raises(SimulationError, match="diverged"):
         run_config("circle", "seso", "npd", IDEAL.with_value("delay_samples", 40),
@@ -205,23 +206,57 @@ def test_sweep_records_unstable_loops() -> None:
 
 
 def test_sweep_records_divergence(monkeypatch: pytest.MonkeyPatch) -> None:
-    """A run that passes the check but raises a SimulationError is recorded as diverged (NaN, the
-    mask, the message with the time), not raised, and not counted as unstable."""
-    from omr_freq import sensitivity
-    from omr_freq.errors import SimulationError
+    """A run that passes the check but fails (a SimulationError from the solver) is recorded as
+    diverged (NaN, the mask, the message with the time), not raised, and not counted as
+    unstable."""
+    from omr_freq import layout
+    from omr_freq.sim import solve as sim_solve
 
-    real = sensitivity.run_config
+    real = sim_solve.solve
 
-    def fails_at_two(name, o, c, cfg, **kw):
-        if cfg.delay_samples == 2:
-            raise SimulationError("the plant state left `state_bound`: diverged", 1.5)
-        return real(name, o, c, cfg, **kw)
+    def fails_at_two(loop, options, **kw):
+        if loop.actuators.delay_samples == 2:
+            raise sim_solve.status_error(layout.S_DIVERGED, 1.5, options)
+        return real(loop, options, **kw)
 
-    monkeypatch.setattr(sensitivity, "run_config", fails_at_two)
+    monkeypatch.setattr(sim_solve, "solve", fails_at_two)
     s = sweep("delay_samples", (0, 2), duration=1.0)
     assert s.diverged.tolist() == [[False, True], [False, True]] and not s.unstable.any()
     assert np.all(np.isnan(s.indices[:, 1])) and np.all(np.isfinite(s.indices[:, 0]))
-    assert "at t = 1.5 s" in s.messages[0][1], s.messages[0][1]
+    assert "diverged (at t = 1.5 s)" in s.messages[0][1], s.messages[0][1]
+
+
+def test_sweeps_reproduce_the_sampled_engine(noise_sweep: Sweep) -> None:
+    """Each sweep point is a campaign run of real_loop through sim.solve; the old sampled loop
+    (run_config, its own DOP853 between samples) gives the same indices to 1e-9 relative
+    (measured 3e-13 over every default sweep), and the same saturation."""
+    for k, v in enumerate(noise_sweep.values):
+        cfg = REALISTIC.with_value("sigma_xy_mm", float(v))
+        for p, (o, c) in enumerate(noise_sweep.pairs):
+            old = run_config("circle", o, c, cfg, duration=10.0)
+            ind = old.tracking_indices()
+            want = np.array([ind[n] for n in INDICES])
+            got = noise_sweep.indices[p, k]
+            assert np.allclose(got, want, rtol=1e-9, atol=0.0), f"{o}+{c} at {v} mm: {got} {want}"
+            assert noise_sweep.saturation_fraction[p, k] == old.saturation_fraction.max()
+
+
+def test_real_loop_is_what_run_config_runs() -> None:
+    """real_loop's sampled Loop, solved, gives run_config's run (the channel scenario with its
+    coupled held Gaussian drawn from the seed included)."""
+    from omr_freq.sim.solve import solve
+    from omr_freq.sim.spec import SolveOptions
+
+    opts = SolveOptions("DOP853", 1e-9, 1e-12)
+    for name, o, c, cfg in (("square", "teso", "lpd", REALISTIC),
+                            ("stochastic", "seso", "lpd", replace(REALISTIC, seed=3))):  # fmt: skip
+        new = solve(real_loop(name, o, c, cfg, duration=2.0), opts)
+        old = run_config(name, o, c, cfg, duration=2.0)
+        assert np.allclose(new.q, old.q, rtol=0.0, atol=1e-10), (
+            f"{name}: {np.abs(new.q - old.q).max()}"
+        )
+        a, b = new.tracking_indices(), old.tracking_indices()
+        assert all(abs(a[k] - b[k]) <= 1e-9 * abs(b[k]) for k in b), f"{name}: {a} vs {b}"
 
 
 def test_square_sweep_runs() -> None:
