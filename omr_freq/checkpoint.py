@@ -31,7 +31,15 @@ import numpy as np
 
 from .errors import CheckpointError
 
-__all__ = ["FILE_MAGIC", "Checkpoint", "read_checkpoint"]
+__all__ = [
+    "FILE_MAGIC",
+    "Checkpoint",
+    "decode_arrays",
+    "differences",
+    "encode_arrays",
+    "frame",
+    "read_checkpoint",
+]
 
 #: The first bytes of every checkpoint file.
 FILE_MAGIC = b"omr-freq ckpt 1\n"
@@ -39,7 +47,8 @@ _REC = b"REC1"
 _HEAD = struct.Struct("<4sQI")  # magic, payload length, crc32
 
 
-def _frame(payload: bytes) -> bytes:
+def frame(payload: bytes) -> bytes:
+    """A record: its header (magic, length, CRC-32) and the payload."""
     return _HEAD.pack(_REC, len(payload), zlib.crc32(payload)) + payload
 
 
@@ -205,7 +214,7 @@ class Checkpoint:
 
     def append(self, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
         """Append one chunk record, flushed to the disk before returning."""
-        self._file.write(_frame(encode_arrays(arrays, meta)))
+        self._file.write(frame(encode_arrays(arrays, meta)))
         self._file.flush()
         os.fsync(self._file.fileno())
 
@@ -226,7 +235,7 @@ def _create(path: Path, identity: dict[str, Any]) -> None:
     from .io import atomic_path
 
     with atomic_path(path, "checkpoint") as tmp:
-        tmp.write_bytes(FILE_MAGIC + _frame(json.dumps(identity, sort_keys=True).encode()))
+        tmp.write_bytes(FILE_MAGIC + frame(json.dumps(identity, sort_keys=True).encode()))
 
 
 def _lock(f: Any, path: Path) -> None:
