@@ -4,7 +4,8 @@ Format (version 1): the 16 bytes :data:`FILE_MAGIC`, then records, each
 ``b"REC1" | payload length (8 bytes, little endian) | CRC-32 of the payload (4 bytes) | payload``.
 The first record is the campaign's identity (UTF-8 JSON: scenario, pairs, distributions, seed,
 tolerances, method, every loop's description, the toolkit's version); each later record is one
-completed chunk, an ``.npz`` of plain arrays (no pickles: a checkpoint cannot run code).
+completed chunk: a JSON line (the chunk's runs, failure messages, each array's name, dtype and
+shape) and the arrays' bytes (plain numbers, no pickles: a checkpoint cannot run code).
 
 Why append-only, not a new file and ``os.replace`` per chunk: a rewrite copies every completed
 run on every chunk (quadratic in the campaign: 100 000 runs of six pairs would rewrite tens of
@@ -18,7 +19,6 @@ data after it is corruption, not a torn write, and the file is refused.
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import struct
@@ -53,19 +53,32 @@ def frame(payload: bytes) -> bytes:
 
 
 def encode_arrays(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> bytes:
-    """A chunk record's payload: the arrays and a JSON ``meta`` in one ``.npz``."""
-    buf = io.BytesIO()
-    blob = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
-    np.savez(buf, __meta__=blob, **arrays)
-    return buf.getvalue()
+    """A chunk record's payload: one JSON line (``meta`` and each array's name, dtype and shape)
+    and the arrays' bytes after it, in that order (plain numbers: nothing to unpickle)."""
+    parts = [np.ascontiguousarray(a) for a in arrays.values()]
+    layout = [[k, a.dtype.str, list(a.shape)] for k, a in zip(arrays, parts, strict=True)]
+    head = json.dumps({"meta": meta, "arrays": layout}).encode()
+    return b"".join([head, b"\n", *(a.tobytes() for a in parts)])
 
 
 def decode_arrays(payload: bytes) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """The arrays and the meta of a chunk record."""
-    with np.load(io.BytesIO(payload), allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
-    meta = json.loads(arrays.pop("__meta__").tobytes().decode())
-    return arrays, meta
+    end = payload.index(b"\n")
+    head = json.loads(payload[:end].decode())
+    arrays, off = {}, end + 1
+    for name, dtype, shape in head["arrays"]:
+        dt = np.dtype(dtype)
+        if dt.hasobject:
+            raise ValueError(f"array {name!r} has an object dtype")
+        n = dt.itemsize * int(np.prod(shape, dtype=np.int64))
+        if off + n > len(payload):
+            raise ValueError(f"array {name!r} runs past the record")
+        arrays[name] = np.frombuffer(payload, dtype=dt, count=n // dt.itemsize,
+                                     offset=off).reshape(shape).copy()  # fmt: skip
+        off += n
+    if off != len(payload):
+        raise ValueError("bytes left after the arrays")
+    return arrays, head["meta"]
 
 
 @dataclass
@@ -141,7 +154,7 @@ def read_checkpoint(path: str | Path) -> tuple[dict[str, Any], list[tuple[dict, 
     for k, payload in enumerate(scan.payloads):
         try:
             records.append(decode_arrays(payload))
-        except (ValueError, OSError, KeyError, json.JSONDecodeError) as exc:
+        except (ValueError, TypeError, KeyError, UnicodeDecodeError) as exc:
             raise CheckpointError(
                 f"checkpoint {str(path)!r} is corrupted: chunk record {k} cannot be decoded "
                 f"({exc}); delete it to start over"

@@ -138,8 +138,8 @@ def _corrupt(path: Path, how: str) -> None:
         data[first : first + 4] = b"JUNK"
     elif how == "identity":
         data = data[: len(FILE_MAGIC) + 10]
-    elif how == "undecodable":  # a record with a valid checksum that is no npz
-        data += frame(b"not an npz at all")
+    elif how == "undecodable":  # a record with a valid checksum that is no chunk
+        data += frame(b"not a chunk record at all")
     path.write_bytes(bytes(data))
 
 

@@ -5,6 +5,7 @@ loops, a dask executor, failures and refusals, bad input."""
 from __future__ import annotations
 
 import itertools
+import json
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import replace
 
@@ -447,3 +448,29 @@ def test_result_bad_input(serial: mc.CampaignResult, call: object, match: str) -
     """loop and accuracy refuse run indices and pairs the campaign does not have."""
     with pytest.raises(ParameterError, match=match):
         call(serial)  # type: ignore[operator]
+
+
+# --- the command line -----------------------------------------------------------------------------
+
+
+def test_cli_realistic_campaign(capsys: pytest.CaptureFixture) -> None:
+    """`montecarlo --realistic` runs every pair on the realistic sampled robot (the builder of
+    `simulate`'s options), with the JSON keys of the continuous campaign plus "sampled"; each
+    realism flag overrides the preset; an unstable sampled loop is refused (exit 2)."""
+    from omr_freq.cli import main
+    from omr_freq.robustness import campaign_for, summary_dict
+
+    argv = ["montecarlo", "circle", "--runs", "2", "--jobs", "1", "--json", "--quiet"]
+    assert main([*argv, "--realistic"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    want = summary_dict(mc.run(campaign_for("circle", 0.2, REALISTIC), 2, executor="serial"))
+    assert out == json.loads(json.dumps(want)), "the CLI's numbers are the API's"
+    assert set(out) == {"scenario", "runs", "seed", "parameters", "pairs", "failed_runs",
+                        "integrator", "sampled"}  # fmt: skip
+    assert out["sampled"] == {"Ts": 0.01, "design": "current", "delay_samples": 0}
+    assert out["integrator"] == {"method": "DOP853", "rtol": 1e-9, "atol": 1e-12}
+    assert main([*argv, "--realistic", "--ts", "0.02", "--delay", "1"]) == 0
+    assert json.loads(capsys.readouterr().out)["sampled"]["Ts"] == 0.02
+    assert main([*argv, "--delay", "60"]) == 2
+    err = capsys.readouterr().err
+    assert "unstable at `Ts` = 0.01 s" in err and "Traceback" not in err, err
