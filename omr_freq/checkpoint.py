@@ -14,7 +14,8 @@ a reader: a record counts only when its length and checksum are complete, so a w
 (a killed process, a full disk, a crash) leaves a torn tail that is detected, ignored and cut
 off before the next append; the chunk it held is simply run again. The file is created with
 its identity record in one ``os.replace``, so it never exists without one. A bad record with
-data after it is corruption, not a torn write, and the file is refused.
+data after it is corruption, not a torn write, and the file is refused. Each record reaches the
+operating system at once (it survives the process) and the disk at most :data:`SYNC_S` later.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from __future__ import annotations
 import json
 import os
 import struct
+import time
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +35,7 @@ from .errors import CheckpointError
 
 __all__ = [
     "FILE_MAGIC",
+    "SYNC_S",
     "Checkpoint",
     "decode_arrays",
     "differences",
@@ -45,6 +48,8 @@ __all__ = [
 FILE_MAGIC = b"omr-freq ckpt 1\n"
 _REC = b"REC1"
 _HEAD = struct.Struct("<4sQI")  # magic, payload length, crc32
+#: Longest time in s between two forced writes to the disk (fsync) of a checkpoint.
+SYNC_S = 1.0
 
 
 def frame(payload: bytes) -> bytes:
@@ -196,6 +201,7 @@ class Checkpoint:
     records: list[tuple[dict, dict]] = field(default_factory=list)
     torn_bytes: int = 0
     _file: Any = field(default=None, repr=False)
+    _synced: float = field(default=0.0, repr=False)
 
     @classmethod
     def open(cls, path: str | Path, identity: dict[str, Any]) -> Checkpoint:
@@ -223,19 +229,33 @@ class Checkpoint:
         except BaseException:
             f.close()
             raise
-        return cls(path, identity, records, torn, f)
+        return cls(path, identity, records, torn, f, time.monotonic())
 
     def append(self, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
-        """Append one chunk record, flushed to the disk before returning."""
+        """Append one chunk record.
+
+        It is handed to the operating system before this returns, so it survives the process
+        (a kill, the OOM killer); it is forced to the disk (fsync) at most every
+        :data:`SYNC_S` seconds and on :meth:`close`, so a crash of the machine loses at most
+        the chunks of that last second (run again on resume; a torn record is ignored).
+        """
         self._file.write(frame(encode_arrays(arrays, meta)))
         self._file.flush()
+        if time.monotonic() - self._synced >= SYNC_S:
+            self._sync()
+
+    def _sync(self) -> None:
         os.fsync(self._file.fileno())
+        self._synced = time.monotonic()
 
     def close(self) -> None:
-        """Release the file."""
+        """Force what was appended to the disk and release the file."""
         if self._file is not None:
-            self._file.close()
-            self._file = None
+            try:
+                self._sync()
+            finally:
+                self._file.close()
+                self._file = None
 
     def __enter__(self) -> Checkpoint:
         return self

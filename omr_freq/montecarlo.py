@@ -1074,14 +1074,13 @@ def run(
 
 
 def _warm(plan: _Plan) -> None:
-    """Pack every loop and load the compiled kernels here, before a pool forks: its workers
-    inherit them instead of deriving and loading them each."""
+    """Pack each pair's (first) loop and load the compiled kernels here, before a pool forks:
+    its workers inherit the derived observers and the kernels instead of making them each."""
     from .sim.codegen import kernels
     from .sim.pack import pack
 
     for seq in plan.loops:
-        for loop in seq:
-            pack(loop)
+        pack(seq[0])
     kernels()
 
 
