@@ -484,15 +484,22 @@ def _run_campaign(args: argparse.Namespace, campaign: object) -> object:
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from .errors import CampaignInterrupted
+
+    try:
+        return _montecarlo(args)
+    except CampaignInterrupted as exc:
+        return _interrupted(exc, args.argv, args.checkpoint)
+    except KeyboardInterrupt:  # before or after the campaign's runs: nothing of them is lost
+        print("omr-freq: interrupted", file=sys.stderr)
+        return 130
+
+
+def _montecarlo(args: argparse.Namespace) -> int:
     from .io import atomic_path
     from .robustness import summary_dict
 
     _check_montecarlo(args)
-    campaign = _montecarlo_campaign(args)
-    try:
-        result = _run_campaign(args, campaign)
-    except CampaignInterrupted as exc:
-        return _interrupted(exc, args.argv, args.checkpoint)
+    result = _run_campaign(args, _montecarlo_campaign(args))
     summary = summary_dict(result)
     if args.accuracy:
         errors = result.accuracy(args.accuracy)

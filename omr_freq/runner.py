@@ -451,23 +451,28 @@ def _pooled(task, chunks, on_done, retries, state, signals, bar, pool, ckpt) -> 
                 pool.renew()
         raise CampaignError(f"{chunk}: no working executor after {retries + 2} fresh pools")
 
-    for chunk in chunks:
-        submit(chunk)
-    while pending:
-        finished, _ = wait(list(pending), timeout=_POLL_S, return_when=FIRST_COMPLETED)
-        for fut in finished:
-            chunk, generation = pending.pop(fut)
-            try:
-                result = fut.result()
-            except OmrFreqError:
-                raise
-            except (Exception, CancelledError) as exc:
-                if isinstance(exc, BrokenExecutor) and generation == pool.generation:
-                    pool.renew()  # every chunk of the broken pool comes back here
-                if attempts[chunk.index] > retries:
-                    raise _give_up(chunk, attempts[chunk.index], exc, state, ckpt) from exc
-                state.retries += 1
-                bar.retried(state.retries)
-                submit(chunk)
-                continue
-            _finished(chunk, result, on_done, state, signals, bar)
+    try:
+        for chunk in chunks:
+            submit(chunk)
+        while pending:
+            finished, _ = wait(list(pending), timeout=_POLL_S, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                chunk, generation = pending.pop(fut)
+                try:
+                    result = fut.result()
+                except OmrFreqError:
+                    raise
+                except (Exception, CancelledError) as exc:
+                    if isinstance(exc, BrokenExecutor) and generation == pool.generation:
+                        pool.renew()  # every chunk of the broken pool comes back here
+                    if attempts[chunk.index] > retries:
+                        raise _give_up(chunk, attempts[chunk.index], exc, state, ckpt) from exc
+                    state.retries += 1
+                    bar.retried(state.retries)
+                    submit(chunk)
+                    continue
+                _finished(chunk, result, on_done, state, signals, bar)
+    except BaseException:
+        for fut in pending:  # what has not started does not start (on any executor)
+            fut.cancel()
+        raise
