@@ -68,6 +68,7 @@ __all__ = [
     "default_executor",
     "run",
     "scenario_loop",
+    "stability_damping",
     "unstable_message",
 ]
 
@@ -227,24 +228,32 @@ def _plant(loop: Loop, names: tuple[str, ...], factors: Array) -> object:
     return replace(base, **{k: getattr(base, k) * f for k, f in zip(names, factors, strict=True)})
 
 
+def stability_damping(loop: Loop) -> Array | None:
+    """The C_jj of :func:`omr_freq.sampled.sampled_loop_stability` for a loop: None (the nominal
+    robot's diag C(0)) for the robot; for a channel C_jj when its total disturbance is
+    ``"coupled"``, 0 when it is a given signal."""
+    if loop.is_robot:
+        return None
+    from .model import coriolis_matrix
+    from .params import CHANNELS
+
+    j = CHANNELS.index(loop.channels[0])
+    c_jj = coriolis_matrix(loop.observer.params, 0.0)[j, j]
+    return np.array([c_jj if loop.total == "coupled" else 0.0])
+
+
 def unstable_message(loop: Loop) -> str:
     """Why a loop is refused: the message of its :class:`~omr_freq.errors.UnstableLoopError`
     for a sampled loop whose linearization at the nominal robot is unstable
     (:func:`omr_freq.sampled.sampled_loop_stability`), else the empty string."""
     if loop.sampling is None:
         return ""
-    from .model import coriolis_matrix
-    from .params import CHANNELS
     from .sampled import sampled_loop_stability, unstable_loop_error
 
     s = loop.sampling
-    damping = None
-    if not loop.is_robot:  # C_jj closes the loop for "coupled", nothing for a given signal
-        j = CHANNELS.index(loop.channels[0])
-        c_jj = coriolis_matrix(loop.observer.params, 0.0)[j, j]
-        damping = np.array([c_jj if loop.total == "coupled" else 0.0])
     opts = dict(design=s.design, sensors=s.sensors, actuators=loop.actuators,
-                algebraic=s.algebraic, pd_on=loop.pd_on, damping=damping)  # fmt: skip
+                algebraic=s.algebraic, pd_on=loop.pd_on,
+                damping=stability_damping(loop))  # fmt: skip
     stability = sampled_loop_stability(loop.observer, loop.controller, s.Ts, **opts)
     if stability.stable:
         return ""

@@ -46,7 +46,7 @@ from .controllers import make_controller
 from .discrete import DESIGNS, Design, check_Ts
 from .errors import ParameterError, check_choice, check_positive
 from .params import OBSERVERS
-from .sampled import PdSource, SampledResult, run_sampled
+from .sampled import PdSource, SampledResult, check_pd_on, solve_sampled
 from .scenarios import SCENARIO_NAMES
 from .scenarios import scenario as get_scenario
 from .sim.spec import Loop, Sampling
@@ -288,31 +288,17 @@ def run_config(
     pd_on: PdSource = "measured",
     allow_unstable: bool = False,
 ) -> SampledResult:
-    """Run a scenario with a :class:`RealConfig` (what :func:`run_real` and :func:`sweep` call).
+    """Run a scenario with a :class:`RealConfig` (what :func:`run_real` calls): the loop of
+    :func:`real_loop` through :func:`omr_freq.sampled.solve_sampled` (checked, then solved with
+    DOP853 at rtol 1e-9, atol 1e-12 between samples).
 
     ``pd_on`` and ``allow_unstable`` as for :func:`omr_freq.sampled.simulate_sampled`.
     """
-    if not isinstance(config, RealConfig):
-        raise ParameterError(f"`config` must be a RealConfig, got {config!r}")
-    check_choice("scenario", scenario_name, SCENARIO_NAMES)
-    robot = get_scenario(scenario_name).model == "robot"
-    return run_sampled(
-        scenario_name,
-        observer,
-        controller,
-        Ts=config.Ts,
-        design=config.design,
-        sensors=config.sensors,
-        actuators=Actuators(
-            u_limit_v=config.u_limit_v if robot else None, delay_samples=config.delay_samples
-        ),
-        friction=config.friction if robot else None,
-        mismatch=config.mismatch,
-        seed=config.seed,
-        duration=duration,
-        pd_on=pd_on,
-        allow_unstable=allow_unstable,
-    )
+    loop = real_loop(scenario_name, observer, controller, config, duration=duration, pd_on=pd_on)
+    return solve_sampled(
+        loop, rtol=1e-9, atol=1e-12, state_bound=1e6, max_steps=100_000,
+        allow_unstable=allow_unstable, damping=montecarlo.stability_damping(loop),
+    )  # fmt: skip
 
 
 def real_loop(
@@ -343,6 +329,7 @@ def real_loop(
     base = montecarlo.scenario_loop(
         sc, observer or sc.default_observer, controller or sc.default_controller
     )
+    check_pd_on(pd_on, base.observer.name, config.design)
     return base.replace(
         duration=sc.duration if duration is None else duration,
         plant=config.mismatch.apply(base.observer.params),

@@ -54,14 +54,20 @@ def assert_same(a: mc.CampaignResult, b: mc.CampaignResult) -> None:
 
 
 def _counting(monkeypatch: pytest.MonkeyPatch, counter: Path, action: object) -> None:
-    """Patch batch_metrics: each call (in any process forked after this) appends a byte to
-    ``counter`` and then does ``action(calls so far)`` before the real integration."""
+    """Patch batch_metrics: each call (in any process forked after this) takes the next number
+    from ``counter`` (under a lock: two workers never draw the same) and does ``action(n)``
+    before the real integration."""
+    import fcntl
+
     real = batch.batch_metrics
 
     def patched(b: batch.Batch, options: object) -> batch.BatchMetrics:
-        with open(counter, "ab") as f:
+        with open(counter, "a+b") as f:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX)
             f.write(b"x")
-        action(counter.stat().st_size)  # type: ignore[operator]
+            f.flush()
+            n = os.fstat(f.fileno()).st_size
+        action(n)  # type: ignore[operator]
         return real(b, options)
 
     monkeypatch.setattr(batch, "batch_metrics", patched)

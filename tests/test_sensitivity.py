@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import FrozenInstanceError, replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -226,37 +228,62 @@ def test_sweep_records_divergence(monkeypatch: pytest.MonkeyPatch) -> None:
     assert "diverged (at t = 1.5 s)" in s.messages[0][1], s.messages[0][1]
 
 
-def test_sweeps_reproduce_the_sampled_engine(noise_sweep: Sweep) -> None:
-    """Each sweep point is a campaign run of real_loop through sim.solve; the old sampled loop
-    (run_config, its own DOP853 between samples) gives the same indices to 1e-9 relative
-    (measured 3e-13 over every default sweep), and the same saturation."""
-    for k, v in enumerate(noise_sweep.values):
-        cfg = REALISTIC.with_value("sigma_xy_mm", float(v))
-        for p, (o, c) in enumerate(noise_sweep.pairs):
-            old = run_config("circle", o, c, cfg, duration=10.0)
-            ind = old.tracking_indices()
-            want = np.array([ind[n] for n in INDICES])
-            got = noise_sweep.indices[p, k]
-            assert np.allclose(got, want, rtol=1e-9, atol=0.0), f"{o}+{c} at {v} mm: {got} {want}"
-            assert noise_sweep.saturation_fraction[p, k] == old.saturation_fraction.max()
+def test_sweeps_reproduce_the_recorded_numbers() -> None:
+    """The default delay and mismatch sweeps give the numbers the old sampled loop (its own
+    DOP853 between samples, before the sweeps became campaigns) recorded, to 1e-9 relative
+    (measured 3.1e-13 over all six default sweeps), the same refusal (SESO + NPD at a 0.4 s
+    delay) and the same saturation."""
+    old = json.loads(
+        (Path(__file__).parent / "data" / "sweeps_before_the_one_core.json").read_text()
+    )
+    for parameter, rec in old["sweeps"].items():
+        s = sweep(parameter)
+        want = np.array(rec["indices"], dtype=float)
+        assert s.values.tolist() == rec["values"] and s.unstable.tolist() == rec["unstable"]
+        ok = np.isfinite(want)
+        assert np.array_equal(ok, np.isfinite(s.indices)), f"{parameter}: NaN where it was"
+        rel = np.abs(s.indices[ok] - want[ok]) / np.abs(want[ok])
+        assert rel.max() < 1e-9, f"{parameter}: {rel.max():.2e} relative"
+        sat = np.array(rec["saturation_fraction"], dtype=float)
+        assert np.array_equal(s.saturation_fraction, sat, equal_nan=True), parameter
 
 
-def test_real_loop_is_what_run_config_runs() -> None:
-    """real_loop's sampled Loop, solved, gives run_config's run (the channel scenario with its
-    coupled held Gaussian drawn from the seed included)."""
+def test_sweeps_match_the_scipy_backend(noise_sweep: Sweep) -> None:
+    """Each sweep point is a campaign run of real_loop through sim.solve (numba); solve_ivp's
+    DOP853 between the same samples (the scipy backend) gives the same indices to 1e-7
+    relative (both integrate to rtol 1e-9; measured 1.7e-9)."""
     from omr_freq.sim.solve import solve
     from omr_freq.sim.spec import SolveOptions
 
     opts = SolveOptions("DOP853", 1e-9, 1e-12)
-    for name, o, c, cfg in (("square", "teso", "lpd", REALISTIC),
+    for k, v in enumerate(noise_sweep.values):
+        cfg = REALISTIC.with_value("sigma_xy_mm", float(v))
+        for p, (o, c) in enumerate(noise_sweep.pairs[:1] if k else noise_sweep.pairs):
+            ind = solve(real_loop("circle", o, c, cfg, duration=10.0), opts, backend="scipy")
+            got = ind.tracking_indices()
+            want = np.array([got[n] for n in INDICES])
+            assert np.allclose(noise_sweep.indices[p, k], want, rtol=1e-7, atol=0.0), (o, c, v)
+
+
+def test_real_loop_is_the_sampled_robot_of_run_sampled() -> None:
+    """real_loop maps a RealConfig onto the loop omr_freq.sampled.run_sampled builds from the
+    same options itself (robot and seeded channel scenario): the same run, bit for bit."""
+    from omr_freq.actuation import Actuators
+    from omr_freq.sampled import run_sampled
+
+    for name, o, c, cfg in (("square", "teso", "lpd", REALISTIC.with_value("delay_samples", 2)),
                             ("stochastic", "seso", "lpd", replace(REALISTIC, seed=3))):  # fmt: skip
-        new = solve(real_loop(name, o, c, cfg, duration=2.0), opts)
-        old = run_config(name, o, c, cfg, duration=2.0)
-        assert np.allclose(new.q, old.q, rtol=0.0, atol=1e-10), (
-            f"{name}: {np.abs(new.q - old.q).max()}"
-        )
-        a, b = new.tracking_indices(), old.tracking_indices()
-        assert all(abs(a[k] - b[k]) <= 1e-9 * abs(b[k]) for k in b), f"{name}: {a} vs {b}"
+        robot = name == "square"
+        ours = run_config(name, o, c, cfg, duration=2.0)
+        theirs = run_sampled(
+            name, o, c, Ts=cfg.Ts, design=cfg.design, sensors=cfg.sensors,
+            actuators=Actuators(u_limit_v=cfg.u_limit_v if robot else None,
+                                delay_samples=cfg.delay_samples),
+            friction=cfg.friction if robot else None, mismatch=cfg.mismatch, seed=cfg.seed,
+            duration=2.0,
+        )  # fmt: skip
+        assert np.array_equal(ours.q, theirs.q) and np.array_equal(ours.F_hat, theirs.F_hat), name
+        assert ours.stability.spectral_radius == theirs.stability.spectral_radius, name
 
 
 def test_square_sweep_runs() -> None:
