@@ -6,7 +6,7 @@ an expression that still holds a free symbol after substitution is refused, neve
 
 python-control is imported inside the functions that build its objects: it pulls in matplotlib
 (about 1 s), which a process that only needs the numeric matrices (:func:`observer_matrices`, the
-compiled engine) should not pay for.
+compiled loop) should not pay for.
 """
 
 from __future__ import annotations

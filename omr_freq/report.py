@@ -964,7 +964,7 @@ Share of draws (same plant, same start) on which one pair beats another:
 Each draw perturbs the plant's mass, inertia and damping ($m$, $I_v$, $p_1$, uniformly within
 20 %) and its start (5 cm, 0.05 rad), while the observer and the controller keep the nominal model;
 every observer $times$ controller pair runs on the same draws (seeded, identical whatever the
-executor). The compiled engine (`omr_freq.engine`) integrates the loop with {_s(settings)}.
+executor). The compiled loop (`omr_freq.sim`) integrates every run with {_s(settings)}.
 `omr-freq montecarlo` runs the same campaigns; `make bench` checks the error of every run of its
 1000-run campaign.
 {"".join(parts)}
@@ -1366,7 +1366,7 @@ def build_report(
     td = experiments.time_domain()
     say("discrete observers, the noise trade-off and the sampled-data robot")
     rr = experiments.real_robot()
-    say("robustness campaigns (compiled engine)")
+    say("robustness campaigns (compiled loop)")
     mc = experiments.robustness(progress=say)
     mc_acc = experiments.campaign_accuracy(mc, _ACCURACY_RUNS)
     say("loop margins, delay limits, choosing wo")

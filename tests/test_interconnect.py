@@ -1,5 +1,5 @@
 """Tests of omr_freq.interconnect: the python-control loop in both forms, against each other and
-against the engine (nominal and mismatched robot), its structure, bad input."""
+against the compiled loop (nominal and mismatched robot), its structure, bad input."""
 
 from __future__ import annotations
 
@@ -9,13 +9,15 @@ import control as ct
 import numpy as np
 import pytest
 
-from omr_freq import engine
 from omr_freq.controllers import LPD, NPD
 from omr_freq.errors import ParameterError
 from omr_freq.interconnect import FORMS, OUTPUTS, closed_loop, initial_state
 from omr_freq.observers import Observer
 from omr_freq.params import RobotParams
 from omr_freq.scenarios import CircleReference
+from omr_freq.sim.pack import pack
+from omr_freq.sim.solve import solve
+from omr_freq.sim.spec import Loop, SolveOptions
 
 P = RobotParams()
 TOL = {"solve_ivp_method": "DOP853", "solve_ivp_kwargs": {"rtol": 1e-11, "atol": 1e-12}}
@@ -23,16 +25,14 @@ Q0, QD0 = (0.8, 0.0, 0.0), (0.0, 0.0, 0.0)
 
 
 @pytest.mark.parametrize(("name", "ctrl"), [("teso", LPD(32.0, 5.02)), ("seso", NPD())])
-def test_forms_agree_with_each_other_and_the_engine(name: str, ctrl: object) -> None:
+def test_forms_agree_with_each_other_and_the_compiled_loop(name: str, ctrl: object) -> None:
     """2 s of the circle: interconnect and monolithic give the same q and F^ (1e-10), and both
-    the engine's (1e-9 m, as in test_engine)."""
+    the compiled loop's (1e-9 m: each integrates to about 1e-11)."""
     obs = Observer(name, params=P)
-    ours = engine.simulate(
-        obs, ctrl, CircleReference(), duration=2.0, q0=Q0, q_dot0=QD0, dt_output=0.01,
-        rtol=1e-11, atol=1e-12,
-    )  # fmt: skip
+    loop_spec = Loop(obs, ctrl, CircleReference(), 2.0, Q0, QD0)
+    ours = solve(loop_spec, SolveOptions(rtol=1e-11, atol=1e-12, dt_output=0.01))
     x0 = initial_state(obs, Q0, QD0)
-    assert np.array_equal(x0, ours.states[0]), "initial state as the engine's"
+    assert np.array_equal(x0, pack(loop_spec).x0), "initial state as the compiled loop's"
     outs = {}
     for form in FORMS:
         loop = closed_loop(obs, ctrl, CircleReference(), form=form)
@@ -42,26 +42,22 @@ def test_forms_agree_with_each_other_and_the_engine(name: str, ctrl: object) -> 
     for form, y in outs.items():
         dq = float(np.abs(y[:, :3] - ours.q).max())
         dF = float(np.abs(y[:, 3:] - ours.F_hat).max())
-        assert dq < 1e-9, f"{name} {form}: q differs from the engine's by {dq:.3g} m"
-        assert dF < 1e-6, f"{name} {form}: F^ differs from the engine's by {dF:.3g} N"
+        assert dq < 1e-9, f"{name} {form}: q differs from the compiled loop's by {dq:.3g} m"
+        assert dF < 1e-6, f"{name} {form}: F^ differs from the compiled loop's by {dF:.3g} N"
 
 
 def test_mismatched_robot_is_voltage_actuation() -> None:
-    """A heavier robot with stronger wheels than the model: the loop equals the engine's
+    """A heavier robot with stronger wheels than the model: the loop equals the compiled loop's
     ``actuation="voltage"`` run of the same plant."""
     heavy = replace(P, m=1.2 * P.m, kt=1.1 * P.kt)  # heavier, stronger motors (p2 up)
     obs = Observer("seso", params=P)
-    ours = engine.simulate(
-        obs, NPD(), CircleReference(), duration=2.0, q0=Q0, q_dot0=QD0, dt_output=0.01,
-        robot=heavy, actuation="voltage", rtol=1e-11, atol=1e-12,
-    )  # fmt: skip
+    spec = Loop(obs, NPD(), CircleReference(), 2.0, Q0, QD0, plant=heavy, actuation="voltage")
+    ours = solve(spec, SolveOptions(rtol=1e-11, atol=1e-12, dt_output=0.01))
     loop = closed_loop(obs, NPD(), CircleReference(), robot=heavy, form="monolithic")
     y = ct.input_output_response(loop, ours.t, 0.0, initial_state(obs, Q0, QD0), **TOL).outputs
     dq = float(np.abs(y[:3].T - ours.q).max())
     assert dq < 1e-9, f"mismatched robot: q differs from the engine's by {dq:.3g} m"
-    nominal = engine.simulate(
-        obs, NPD(), CircleReference(), duration=2.0, q0=Q0, q_dot0=QD0, dt_output=0.01
-    )
+    nominal = solve(Loop(obs, NPD(), CircleReference(), 2.0, Q0, QD0), SolveOptions(dt_output=0.01))
     assert np.abs(nominal.q - ours.q).max() > 1e-4, "the mismatch must change the run"
 
 
