@@ -1,18 +1,20 @@
-"""``make bench``: the compiled engine against the python-control and solve_ivp paths.
+"""``make bench``: the compiled loop (``sim.solve``, backend numba) against python-control and
+solve_ivp (``sim.solve``, backend scipy), all on one definition of the loop.
 
 Cases (medians over repeats, every baseline run in this same process):
 
 * single: one 30 s circle run of the paper's loop (robot + SESO + NPD, 12 states), output grid
   0.01 s, by python-control (``interconnect`` of nlsys/ss blocks, and one monolithic ``nlsys``,
-  each at its default solver settings and at a tolerance matched to the engine's accuracy),
-  solve_ivp (``omr_freq.simulate``) and the engine; accuracy = max |q| error on the grid (x, y in
-  m, theta in rad, as the targets state it: "max |q| error at most 1e-6 m") against
-  the engine at rtol 1e-10 (checked against solve_ivp at rtol 1e-10 as well);
-* cold: a fresh interpreter to the first engine result (compiled code from numba's cache);
+  each at its default solver settings and at a tolerance matched to the compiled loop's
+  accuracy), solve_ivp (``backend="scipy"``) and the compiled loop; accuracy = max |q| error on
+  the grid (x, y in m, theta in rad, as the targets state it: "max |q| error at most 1e-6 m")
+  against
+  the compiled loop at rtol 1e-10 (checked against solve_ivp at rtol 1e-10 as well);
+* cold: a fresh interpreter to the first compiled result (compiled code from numba's cache);
 * montecarlo: 1000 runs of the 30 s circle with randomized parameters and initial conditions,
   both cores, and the accuracy of every one of those runs (each draw re-run on the grid at the
   campaign's settings and against DOP853 at rtol 1e-10);
-* scaling: wall time for 10, 100, 1000 runs;
+* scaling: wall time for 10, 100, 1000 and 10000 runs;
 * report: the whole ``omr-freq report`` (every figure and table, the 1000-run and 300-run
   campaigns, typst) in a fresh process, written to a temporary file.
 
@@ -29,7 +31,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -39,11 +40,13 @@ sys.path.insert(0, str(ROOT))
 
 import control as ct  # noqa: E402
 
-from omr_freq import engine  # noqa: E402
-from omr_freq import montecarlo as mc  # noqa: E402
-from omr_freq.controllers import NPD  # noqa: E402
-from omr_freq.interconnect import closed_loop  # noqa: E402
-from omr_freq.scenarios import CircleReference, run, scenario  # noqa: E402
+from omr_freq.campaigns import montecarlo as mc  # noqa: E402
+from omr_freq.campaigns.runner import default_executor, worker_count  # noqa: E402
+from omr_freq.sim import SolveOptions, solve  # noqa: E402
+from omr_freq.sim.batch import batch_metrics, batch_of  # noqa: E402
+from omr_freq.sim.control import closed_loop  # noqa: E402
+from omr_freq.sim.pack import pack  # noqa: E402
+from omr_freq.studies.ren2020.scenarios import scenario  # noqa: E402
 
 DT = 0.01
 _DEFAULT = mc.Campaign(scenario("circle"))
@@ -77,12 +80,15 @@ def _note(tol: dict) -> str:
     return f"{tol['method']} rtol {tol['rtol']:g} atol {tol['atol']:g}"
 
 
+def _options(tol: dict, **kw: object) -> SolveOptions:
+    return SolveOptions(tol["method"], tol["rtol"], tol["atol"], **kw)
+
+
 def single() -> dict:
-    sc = replace(scenario("circle"), dt_output=DT)
-    loop = engine.prepare_scenario(sc, "seso", "npd")
-    ref = loop.solve(1e-10, 1e-12, dt_output=DT)
-    ref_ivp = run(sc, "seso", "npd", rtol=1e-10, atol=1e-12)
-    t, x0 = ref.t, ref.states[0]
+    loop = mc.scenario_loop(scenario("circle"), "seso", "npd")
+    ref = solve(loop, SolveOptions("DOP853", 1e-10, 1e-12, dt_output=DT))
+    ref_ivp = solve(loop, SolveOptions("DOP853", 1e-10, 1e-12, dt_output=DT), backend="scipy")
+    t, x0 = ref.t, pack(loop).x0
     rows = []
 
     def add(name: str, seconds: float, q: np.ndarray, repeats: int, note: str, out: object) -> None:
@@ -91,8 +97,8 @@ def single() -> dict:
             "note": note, "max_q_error_m": float(np.abs(q - ref.q).max()),
         })  # fmt: skip
 
-    blocks = closed_loop(ref.observer, NPD(), CircleReference())
-    mono = closed_loop(ref.observer, NPD(), CircleReference(), form="monolithic")
+    blocks = closed_loop(loop.observer, loop.controller, loop.reference)
+    mono = closed_loop(loop.observer, loop.controller, loop.reference, form="monolithic")
     for label, sys_, kw in (
         ("python-control interconnect", blocks, {}),
         ("python-control interconnect", blocks, {"solve_ivp_method": "DOP853",
@@ -106,20 +112,19 @@ def single() -> dict:
         )
         note = "defaults (RK45, rtol 1e-3)" if not kw else "DOP853 rtol 1e-7 atol 1e-9"
         add(label, sec, resp.outputs[:3].T, 3, note, resp)
-    sec, r = _median_time(lambda: run(sc, "seso", "npd", **MATCHED_TOL), 5)
-    add("solve_ivp (omr_freq.simulate)", sec, r.q, 5, "DOP853 rtol 1e-7 atol 1e-9", r)
+    ivp = SolveOptions("DOP853", MATCHED_TOL["rtol"], MATCHED_TOL["atol"], dt_output=DT)
+    sec, r = _median_time(lambda: solve(loop, ivp, backend="scipy"), 5)
+    add("solve_ivp (backend scipy)", sec, r.q, 5, "DOP853 rtol 1e-7 atol 1e-9", r)
     for tol in (DOP853_TOL, ENGINE_TOL):
-        loop.solve(**tol, dt_output=DT)
-        sec, r = _median_time(lambda tol=tol: loop.solve(**tol, dt_output=DT), 200)
-        add("engine: state on the grid", sec, r.q, 200, _note(tol), r)
-    sec, r = _median_time(
-        lambda: loop.solve(**ENGINE_TOL, dt_output=DT).to_simulation_result(), 100
-    )
-    add("engine: full SimulationResult", sec, r.q, 100, "every output on the grid", r)
-    sec, m = _median_time(lambda: loop.metrics(**ENGINE_TOL), 200)
+        opts = _options(tol, dt_output=DT)
+        solve(loop, opts)
+        sec, r = _median_time(lambda o=opts: solve(loop, o), 200)
+        add("compiled: SimulationResult", sec, r.q, 200, _note(tol), r)
+    one = batch_of(loop, [loop.true_plant], [loop.q0], [loop.q_dot0])
+    sec, m = _median_time(lambda: batch_metrics(one, _options(ENGINE_TOL)), 200)
     rows.append({
-        "path": "engine: metrics only (no grid)", "median_s": sec, "min_s": _MIN[id(m)],
-        "repeats": 200, "note": "IAE/MAE/RMS/peak voltage", "max_q_error_m": None,
+        "path": "compiled: metrics only (no grid)", "median_s": sec, "min_s": _MIN[id(m)],
+        "repeats": 200, "note": "IAE/MAE/peaks, grid-free", "max_q_error_m": None,
     })  # fmt: skip
     base = rows[0]["median_s"]
     for row in rows:
@@ -128,7 +133,7 @@ def single() -> dict:
         row["speedup_vs_interconnect_matched"] = rows[1]["median_s"] / row["median_s"]
     return {
         "case": "30 s circle, SESO + NPD, 12 states, grid 0.01 s",
-        "reference": "engine rtol 1e-10 atol 1e-12",
+        "reference": "compiled DOP853 rtol 1e-10 atol 1e-12",
         "reference_vs_solve_ivp_1e-10_m": float(np.abs(ref.q - ref_ivp.q).max()),
         "rows": rows,
     }
@@ -136,9 +141,11 @@ def single() -> dict:
 
 COLD = (
     "import time; t0 = time.perf_counter(); "
-    "from omr_freq import engine; from omr_freq.scenarios import scenario; "
+    "from omr_freq.campaigns.montecarlo import scenario_loop; "
+    "from omr_freq.scenarios import scenario; from omr_freq.sim import SolveOptions, solve; "
     "t1 = time.perf_counter(); "
-    f"r = engine.run(scenario('circle'), 'seso', 'npd', dt_output=0.01, **{ENGINE_TOL!r}); "
+    "r = solve(scenario_loop(scenario('circle'), 'seso', 'npd'), SolveOptions("
+    f"{ENGINE_TOL['method']!r}, {ENGINE_TOL['rtol']!r}, {ENGINE_TOL['atol']!r}, dt_output=0.01)); "
     "t2 = time.perf_counter(); print(t1 - t0, t2 - t1, flush=True)"
 )
 IMPORT_CONTROL = (
@@ -201,12 +208,13 @@ def montecarlo(baseline_s: float, ivp_s: float) -> dict:
     # Accuracy of every run against DOP853 at rtol 1e-10 (same plant, same start).
     errors = result.accuracy(progress=False)[("seso", "npd")]
     scaling = []
-    for n in (10, 100, 1000):
-        sec = med if n == 1000 else _median_time(lambda n=n: mc.run(c, runs=n, seed=5), 3)[0]
+    for n in (10, 100, 1000, 10000):
+        reps = 1 if n == 10000 else 3
+        sec = med if n == 1000 else _median_time(lambda n=n: mc.run(c, runs=n, seed=5), reps)[0]
         scaling.append({"runs": n, "median_s": sec, "runs_per_s": n / sec})
     return {
         "case": "1000 runs, 30 s circle, SESO + NPD, +-20 % m Iv p0 p1, +-10 % p2, q0 +-5 cm",
-        "workers": mc._workers(mc.default_executor()),
+        "workers": worker_count(default_executor()),
         "median_s": med,
         "repeat_s": times,
         "runs_per_s": 1000 / med,
@@ -240,11 +248,11 @@ def main() -> int:
     s = single()
     rows = {(r["path"], r["note"]): r for r in s["rows"]}
     base = s["rows"][0]["median_s"]
-    ivp = rows[("solve_ivp (omr_freq.simulate)", "DOP853 rtol 1e-7 atol 1e-9")]["median_s"]
+    ivp = rows[("solve_ivp (backend scipy)", "DOP853 rtol 1e-7 atol 1e-9")]["median_s"]
     c = cold()
     m = montecarlo(base, ivp)
     rep = report()
-    eng = rows[("engine: state on the grid", _note(ENGINE_TOL))]
+    eng = rows[("compiled: SimulationResult", _note(ENGINE_TOL))]
     verdict = {
         "single_ratio_vs_interconnect": eng["speedup_vs_interconnect_default"],
         "accuracy_m": max(eng["max_q_error_m"], m["max_q_error_m_sampled"]),

@@ -1,9 +1,11 @@
 """omr_freq: the SESO paper (Ren, Ding, Ma, ISA Trans. 2020) as executable, checked science.
 
-Stages, each a module, data flowing one way: :mod:`params` -> :mod:`model` -> :mod:`symbolic` ->
-:mod:`lti` -> :mod:`frequency`; :mod:`observers`, :mod:`controllers` -> :mod:`simulate` ->
-:mod:`scenarios` -> :mod:`metrics` -> :mod:`stability`; all -> :mod:`claims` -> :mod:`figures` ->
-:mod:`report` / :mod:`cli`.
+A general core and the paper as a study on top of it, data flowing one way: :mod:`params`,
+:mod:`errors`, :mod:`layout` -> :mod:`symbolic` (derivations, the LTI boundary) -> :mod:`models`
+(signals, the robot, actuation) -> :mod:`observers`, :mod:`controllers` -> :mod:`sim` (the loop,
+its kernels, one verb ``solve``, one result) -> :mod:`analysis` -> :mod:`campaigns` ->
+:mod:`studies.ren2020` (scenarios, claims, experiments) -> :mod:`figures`, :mod:`report`,
+:mod:`cli`.
 
 The names below are imported on first use (PEP 562), so ``import omr_freq`` stays cheap and a
 process that needs only one stage does not pay for python-control or SymPy.
@@ -17,11 +19,11 @@ from typing import TYPE_CHECKING, Any
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "claims": ("Claim", "evaluate_claim", "evaluate_claims"),
-    "controllers": ("LPD", "NPD"),
+    "studies.ren2020.claims": ("Claim", "evaluate_claim", "evaluate_claims"),
+    "controllers.pd": ("LPD", "NPD"),
     "errors": ("OmrFreqError", "ParameterError", "ReportError", "SimulationError", "SymbolicError"),
-    "frequency": ("FrequencyComparison", "ObserverFrequency", "compare", "sweep_wo"),
-    "lti": (
+    "analysis.frequency": ("FrequencyComparison", "ObserverFrequency", "compare", "sweep_wo"),
+    "symbolic.lti": (
         "disturbance_ss",
         "disturbance_tf",
         "disturbance_tf_mimo",
@@ -29,11 +31,11 @@ _EXPORTS = {
         "observer_ss",
         "observer_ss_mimo",
     ),
-    "observers": ("Observer",),
+    "observers.continuous": ("Observer",),
     "params": ("CHANNELS", "OBSERVERS", "RobotParams"),
-    "scenarios": ("SCENARIO_NAMES", "run_scenario", "scenario"),
-    "simulate": ("SimulationResult", "simulate", "simulate_channel"),
-    "symbolic": ("derive", "derive_robot_dynamics"),
+    "studies.ren2020.scenarios": ("SCENARIO_NAMES", "run_scenario", "scenario"),
+    "sim.wrappers": ("SimulationResult", "simulate", "simulate_channel"),
+    "symbolic.derivation": ("derive", "derive_robot_dynamics"),
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 
@@ -92,11 +94,27 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # static tools see the real imports
-    from .claims import Claim, evaluate_claim, evaluate_claims
-    from .controllers import LPD, NPD
-    from .errors import OmrFreqError, ParameterError, ReportError, SimulationError, SymbolicError
-    from .frequency import FrequencyComparison, ObserverFrequency, compare, sweep_wo
-    from .lti import (
+    from omr_freq.analysis.frequency import (
+        FrequencyComparison,
+        ObserverFrequency,
+        compare,
+        sweep_wo,
+    )
+    from omr_freq.controllers.pd import LPD, NPD
+    from omr_freq.errors import (
+        OmrFreqError,
+        ParameterError,
+        ReportError,
+        SimulationError,
+        SymbolicError,
+    )
+    from omr_freq.observers.continuous import Observer
+    from omr_freq.params import CHANNELS, OBSERVERS, RobotParams
+    from omr_freq.sim.wrappers import SimulationResult, simulate, simulate_channel
+    from omr_freq.studies.ren2020.claims import Claim, evaluate_claim, evaluate_claims
+    from omr_freq.studies.ren2020.scenarios import SCENARIO_NAMES, run_scenario, scenario
+    from omr_freq.symbolic.derivation import derive, derive_robot_dynamics
+    from omr_freq.symbolic.lti import (
         disturbance_ss,
         disturbance_tf,
         disturbance_tf_mimo,
@@ -104,8 +122,3 @@ if TYPE_CHECKING:  # static tools see the real imports
         observer_ss,
         observer_ss_mimo,
     )
-    from .observers import Observer
-    from .params import CHANNELS, OBSERVERS, RobotParams
-    from .scenarios import SCENARIO_NAMES, run_scenario, scenario
-    from .simulate import SimulationResult, simulate, simulate_channel
-    from .symbolic import derive, derive_robot_dynamics

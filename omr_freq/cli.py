@@ -17,8 +17,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .errors import OmrFreqError
-from .params import OBSERVERS, check_wo
+from omr_freq.errors import OmrFreqError
+from omr_freq.params import OBSERVERS, check_wo
 
 __all__ = ["build_parser", "main"]
 
@@ -194,7 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_claims(args: argparse.Namespace) -> int:
-    from .claims import evaluate_claims
+    from omr_freq.studies.ren2020.claims import evaluate_claims
 
     claims = evaluate_claims(args.wo)
     if args.json:
@@ -209,7 +209,7 @@ def _cmd_claims(args: argparse.Namespace) -> int:
 def _cmd_tf(args: argparse.Namespace) -> int:
     import sympy as sp
 
-    from .symbolic import SYMBOLS, derive, to_latex
+    from omr_freq.symbolic.derivation import SYMBOLS, derive, to_latex
 
     if args.pid:
         return _cmd_tf_pid(args)
@@ -242,9 +242,9 @@ def _cmd_bode(args: argparse.Namespace) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from . import figures
-    from .frequency import compare
-    from .io import check_writable
+    from omr_freq import figures
+    from omr_freq.analysis.frequency import compare
+    from omr_freq.io import check_writable
 
     check_writable(args.out, "--out", figures.FIGURE_SUFFIXES)  # fail before computing
     path = figures.save(figures.bode_comparison(compare(args.wo)), args.out, "--out")
@@ -270,8 +270,8 @@ def _real_config(args: argparse.Namespace, robot: bool) -> object:
     (preset, then each override)."""
     from dataclasses import replace
 
-    from .actuation import ModelMismatch, WheelFriction
-    from .sensitivity import IDEAL, REALISTIC
+    from omr_freq.models.actuation import ModelMismatch, WheelFriction
+    from omr_freq.studies.ren2020.sensitivity import IDEAL, REALISTIC
 
     cfg = REALISTIC if args.realistic else IDEAL
     if args.ts is not None:
@@ -302,8 +302,8 @@ def _run_real(args: argparse.Namespace, robot: bool) -> object:
     """The sampled-data run the ``simulate`` options describe."""
     from dataclasses import replace
 
-    from .errors import UnstableLoopError
-    from .sensitivity import run_config
+    from omr_freq.errors import UnstableLoopError
+    from omr_freq.studies.ren2020.sensitivity import run_config
 
     cfg = _real_config(args, robot)
     if args.seed is not None:
@@ -320,14 +320,14 @@ def _run_real(args: argparse.Namespace, robot: bool) -> object:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from . import metrics
-    from .errors import check_choice
-    from .scenarios import SCENARIO_NAMES, run_scenario, scenario
+    from omr_freq.analysis import metrics
+    from omr_freq.errors import check_choice
+    from omr_freq.studies.ren2020.scenarios import SCENARIO_NAMES, run_scenario, scenario
 
     check_choice("scenario", args.scenario, SCENARIO_NAMES)
     if args.plot is not None:
-        from .figures import FIGURE_SUFFIXES
-        from .io import check_writable
+        from omr_freq.figures import FIGURE_SUFFIXES
+        from omr_freq.io import check_writable
 
         check_writable(args.plot, "--plot", FIGURE_SUFFIXES)
     sc = scenario(args.scenario)
@@ -371,7 +371,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
-        from . import figures
+        from omr_freq import figures
 
         fig = figures.tracking_errors([res]) if robot else figures.disturbance_estimates([res])
         figures.save(fig, args.plot, "--plot")
@@ -394,9 +394,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _check_montecarlo(args: argparse.Namespace) -> None:
-    from .errors import ParameterError, check_choice
-    from .io import check_writable
-    from .scenarios import SCENARIO_NAMES
+    from omr_freq.errors import ParameterError, check_choice
+    from omr_freq.io import check_writable
+    from omr_freq.studies.ren2020.scenarios import SCENARIO_NAMES
 
     check_choice("scenario", args.scenario, SCENARIO_NAMES)
     if args.runs <= 0:
@@ -425,8 +425,8 @@ def _montecarlo_campaign(args: argparse.Namespace) -> object:
     built" options its sampled robot."""
     from dataclasses import replace
 
-    from .robustness import campaign_for
-    from .scenarios import scenario
+    from omr_freq.studies.ren2020.robustness import campaign_for
+    from omr_freq.studies.ren2020.scenarios import scenario
 
     config = None
     if _sampled_asked(args):
@@ -453,8 +453,8 @@ def _interrupted(exc: object, argv: Sequence[str], checkpoint: Path | None) -> i
 
 def _say_resume(args: argparse.Namespace, campaign: object) -> None:
     """On stderr: how many runs a checkpoint of this campaign already holds."""
-    from . import montecarlo
-    from .checkpoint import differences, read_checkpoint
+    from omr_freq.campaigns import montecarlo
+    from omr_freq.campaigns.checkpoint import differences, read_checkpoint
 
     stored, records, _ = read_checkpoint(args.checkpoint)
     if differences(stored, montecarlo.identity(campaign, args.seed)):
@@ -466,8 +466,8 @@ def _say_resume(args: argparse.Namespace, campaign: object) -> None:
 
 
 def _run_campaign(args: argparse.Namespace, campaign: object) -> object:
-    from . import montecarlo
-    from .runner import RETRIES
+    from omr_freq.campaigns import montecarlo
+    from omr_freq.campaigns.runner import RETRIES
 
     if args.checkpoint is not None and args.checkpoint.exists() and not args.quiet:
         _say_resume(args, campaign)
@@ -483,7 +483,7 @@ def _run_campaign(args: argparse.Namespace, campaign: object) -> object:
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    from .errors import CampaignInterrupted
+    from omr_freq.errors import CampaignInterrupted
 
     try:
         return _montecarlo(args)
@@ -495,8 +495,8 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
 
 def _montecarlo(args: argparse.Namespace) -> int:
-    from .io import atomic_path
-    from .robustness import summary_dict
+    from omr_freq.io import atomic_path
+    from omr_freq.studies.ren2020.robustness import summary_dict
 
     _check_montecarlo(args)
     result = _run_campaign(args, _montecarlo_campaign(args))
@@ -556,13 +556,13 @@ def _print_montecarlo(args: argparse.Namespace, summary: dict) -> None:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from .io import check_writable
+    from omr_freq.io import check_writable
 
     check_writable(args.out, "--out", (".pdf",))
     import matplotlib
 
     matplotlib.use("Agg")
-    from .report import build_report
+    from omr_freq.report import build_report
 
     def say(msg: str) -> None:
         print(f"[report] {msg}", file=sys.stderr, flush=True)
@@ -585,8 +585,8 @@ def _robot_file(path: Path | None) -> object:
     import tomllib
     from dataclasses import fields
 
-    from .errors import ParameterError
-    from .params import RobotParams
+    from omr_freq.errors import ParameterError
+    from omr_freq.params import RobotParams
 
     if path is None:
         return None
@@ -617,7 +617,7 @@ def _robot_file(path: Path | None) -> object:
 
 
 def _gain_args(p: argparse.ArgumentParser, what: str) -> None:
-    from .margins import KD_TRACKING, KP_TRACKING
+    from omr_freq.analysis.margins import KD_TRACKING, KP_TRACKING
 
     p.add_argument(
         "--kp",
@@ -653,7 +653,7 @@ def _add_tf_pid(t: argparse.ArgumentParser) -> None:
 
 def _add_loop_commands(sub: argparse._SubParsersAction) -> None:
     """The ``margins``, ``tune`` and ``export-c`` subcommands."""
-    from .discrete import DESIGNS
+    from omr_freq.observers.discrete import DESIGNS
 
     m = sub.add_parser("margins", help="loop margins per observer and channel (S, T, delay)")
     m.add_argument(
@@ -754,8 +754,8 @@ def _add_loop_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_tf_pid(args: argparse.Namespace) -> int:
-    from .params import RobotParams
-    from .pid import equivalent_pid
+    from omr_freq.analysis.pid import equivalent_pid
+    from omr_freq.params import RobotParams
 
     e = equivalent_pid(args.observer)
     params = _robot_file(args.robot) or RobotParams()
@@ -841,10 +841,10 @@ def _print_margins(ms: Sequence[object]) -> None:
 
 
 def _cmd_margins(args: argparse.Namespace) -> int:
-    from .actuation import Sensors
-    from .discrete import check_Ts
-    from .errors import ParameterError
-    from .margins import check_gains, margins_table
+    from omr_freq.analysis.margins import check_gains, margins_table
+    from omr_freq.errors import ParameterError
+    from omr_freq.models.actuation import Sensors
+    from omr_freq.observers.discrete import check_Ts
 
     check_gains(args.kp, args.kd)
     if args.ts is not None:
@@ -852,8 +852,8 @@ def _cmd_margins(args: argparse.Namespace) -> int:
     elif args.delay_samples:
         raise ParameterError("`--delay-samples` needs the sampled loop: give `--ts`")
     if args.plot is not None:
-        from .figures import FIGURE_SUFFIXES
-        from .io import check_writable
+        from omr_freq.figures import FIGURE_SUFFIXES
+        from omr_freq.io import check_writable
 
         check_writable(args.plot, "--plot", FIGURE_SUFFIXES)
     sensors = None
@@ -877,8 +877,8 @@ def _cmd_margins(args: argparse.Namespace) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
-        from .figures import save
-        from .figures_loop import sensitivity_figure
+        from omr_freq.figures import save
+        from omr_freq.figures_loop import sensitivity_figure
 
         save(sensitivity_figure(ms), args.plot, "--plot")
     if args.json:
@@ -910,11 +910,11 @@ def _cmd_margins(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from .tuning import BINDING_LABELS, Constraints, tune
+    from omr_freq.analysis.tuning import BINDING_LABELS, Constraints, tune
 
     if args.plot is not None:
-        from .figures import FIGURE_SUFFIXES
-        from .io import check_writable
+        from omr_freq.figures import FIGURE_SUFFIXES
+        from omr_freq.io import check_writable
 
         check_writable(args.plot, "--plot", FIGURE_SUFFIXES)
     cons = Constraints(args.min_delay_margin, args.min_phase_margin, args.max_noise_std)
@@ -923,8 +923,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
-        from .figures import save
-        from .figures_loop import tradeoff_figure
+        from omr_freq.figures import save
+        from omr_freq.figures_loop import tradeoff_figure
 
         save(tradeoff_figure([r.tradeoff], [r], cons), args.plot, "--plot")
     d = r.to_dict()
@@ -952,8 +952,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_c(args: argparse.Namespace) -> int:
-    from .export_c import write_c_header
-    from .io import check_writable
+    from omr_freq.export_c import write_c_header
+    from omr_freq.io import check_writable
 
     check_writable(args.out, "--out", (".h",))
     h = write_c_header(

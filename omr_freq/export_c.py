@@ -33,12 +33,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .discrete import FORMS, DiscreteObserver, check_Ts, discrete_observer
-from .errors import ParameterError, check_choice
-from .io import atomic_path, check_writable
-from .margins import KD_TRACKING, KP_TRACKING, check_gains
-from .params import CHANNELS, OBSERVERS, Channel, RobotParams, check_wo
+from omr_freq import __version__
+from omr_freq.analysis.margins import KD_TRACKING, KP_TRACKING, check_gains
+from omr_freq.errors import ParameterError, check_choice
+from omr_freq.io import atomic_path, check_writable
+from omr_freq.observers.discrete import FORMS, DiscreteObserver, check_Ts, discrete_observer
+from omr_freq.params import CHANNELS, OBSERVERS, Channel, RobotParams, check_wo
 
 __all__ = ["C_DESIGNS", "CHeader", "c_header", "check_prefix", "write_c_header"]
 
@@ -112,9 +112,9 @@ def _array(name: str, values: np.ndarray) -> str:
 def _check_loop(
     obs: DiscreteObserver, params: RobotParams, channel: Channel, kp: float, kd: float
 ) -> float:
-    from .controllers import LPD
-    from .observers import Observer
-    from .sampled import sampled_loop_stability
+    from omr_freq.controllers.pd import LPD
+    from omr_freq.observers.continuous import Observer
+    from omr_freq.sim.sampled import sampled_loop_stability
 
     st = sampled_loop_stability(
         Observer(obs.observer, obs.wo, params=params, channels=(channel,)),

@@ -15,9 +15,9 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from .errors import ParameterError
-from .frequency import FrequencyComparison, WoSweep
-from .io import atomic_path, check_writable
+from omr_freq.analysis.frequency import FrequencyComparison, WoSweep
+from omr_freq.errors import ParameterError
+from omr_freq.io import atomic_path, check_writable
 
 __all__ = [
     "COLORS",

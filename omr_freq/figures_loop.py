@@ -13,8 +13,8 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from .errors import ParameterError
-from .figures import COLORS, LABELS
+from omr_freq.errors import ParameterError
+from omr_freq.figures import COLORS, LABELS
 
 __all__ = ["delay_limits_figure", "sensitivity_figure", "tradeoff_figure"]
 

@@ -9,7 +9,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from .errors import ParameterError
+from omr_freq.errors import ParameterError
 
 __all__ = ["atomic_path", "check_writable"]
 

@@ -10,7 +10,7 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import check_choice, check_positive
+from omr_freq.errors import check_choice, check_positive
 
 __all__ = [
     "CHANNELS",

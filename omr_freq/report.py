@@ -26,32 +26,34 @@ from types import MappingProxyType
 import numpy as np
 from matplotlib.figure import Figure
 
-from . import experiments, figures, metrics
-from .claims import Claim, evaluate_claims
-from .claims_loop import LoopChapter, loop_chapter
-from .claims_noise import LOOP as NOISE_LOOP
-from .claims_noise import PRIMARY as NOISE_PRIMARY
-from .claims_noise import SAME_N as NOISE_SAME_N
-from .claims_noise import SEC4_LOOP, metric_groups, metric_winners
-from .claims_noise import SENSORS as NOISE_SENSORS
-from .claims_noise import TS_S as NOISE_TS_S
-from .claims_noise import WO as NOISE_WO
-from .claims_time import PAPER_TABLE2, PAPER_TABLE3
-from .discrete import TsSweep
-from .errors import ReportError
-from .experiments import RealRobotResults, TimeDomainResults
-from .frequency import FrequencyComparison, compare, sweep_wo
-from .io import atomic_path, check_writable
-from .margins import LoopMargins
-from .montecarlo import CampaignResult
-from .noise import EqualNoiseComparison, SensorModel
-from .params import CHANNELS, OBSERVERS, RobotParams, check_wo
-from .robustness import INDICES, summary_dict, win_fraction
-from .scenarios import SCENARIOS
-from .sensitivity import REALISTIC, Sweep
-from .simulate import SimulationResult
-from .stability import THEOREM1_DERIVATION, THEOREM2_DERIVATION, BoundCheck
-from .symbolic import derive, to_typst
+from omr_freq import figures
+from omr_freq.analysis import metrics
+from omr_freq.analysis.frequency import FrequencyComparison, compare, sweep_wo
+from omr_freq.analysis.margins import LoopMargins
+from omr_freq.analysis.noise import EqualNoiseComparison, SensorModel
+from omr_freq.analysis.stability import THEOREM1_DERIVATION, THEOREM2_DERIVATION, BoundCheck
+from omr_freq.campaigns.montecarlo import CampaignResult
+from omr_freq.errors import ReportError
+from omr_freq.io import atomic_path, check_writable
+from omr_freq.observers.discrete import TsSweep
+from omr_freq.params import CHANNELS, OBSERVERS, RobotParams, check_wo
+from omr_freq.sim.wrappers import SimulationResult
+from omr_freq.studies.ren2020 import experiments
+from omr_freq.studies.ren2020.claims import Claim, evaluate_claims
+from omr_freq.studies.ren2020.claims_loop import LoopChapter, loop_chapter
+from omr_freq.studies.ren2020.claims_noise import LOOP as NOISE_LOOP
+from omr_freq.studies.ren2020.claims_noise import PRIMARY as NOISE_PRIMARY
+from omr_freq.studies.ren2020.claims_noise import SAME_N as NOISE_SAME_N
+from omr_freq.studies.ren2020.claims_noise import SEC4_LOOP, metric_groups, metric_winners
+from omr_freq.studies.ren2020.claims_noise import SENSORS as NOISE_SENSORS
+from omr_freq.studies.ren2020.claims_noise import TS_S as NOISE_TS_S
+from omr_freq.studies.ren2020.claims_noise import WO as NOISE_WO
+from omr_freq.studies.ren2020.claims_time import PAPER_TABLE2, PAPER_TABLE3
+from omr_freq.studies.ren2020.experiments import RealRobotResults, TimeDomainResults
+from omr_freq.studies.ren2020.robustness import INDICES, summary_dict, win_fraction
+from omr_freq.studies.ren2020.scenarios import SCENARIOS
+from omr_freq.studies.ren2020.sensitivity import REALISTIC, Sweep
+from omr_freq.symbolic.derivation import derive, to_typst
 
 __all__ = [
     "SHOWN_IN",
@@ -972,8 +974,8 @@ executor). The compiled loop (`omr_freq.sim`) integrates every run with {_s(sett
 
 
 def _loop_figures(ch: LoopChapter) -> dict[str, Figure]:
-    from .claims_loop import REPORT_CONSTRAINTS
-    from .figures_loop import delay_limits_figure, sensitivity_figure, tradeoff_figure
+    from omr_freq.figures_loop import delay_limits_figure, sensitivity_figure, tradeoff_figure
+    from omr_freq.studies.ren2020.claims_loop import REPORT_CONSTRAINTS
 
     return {
         "loop_st": sensitivity_figure(ch.continuous),
@@ -1017,7 +1019,7 @@ _MARGIN_HEAD = ("observer", "ch", "w_c (rad/s)", "PM (deg)", "GM (dB)", "DM (ms)
 
 
 def _loop_margins_part(fig_paths: dict[str, str], ch: LoopChapter) -> str:
-    from .margins import KD_TRACKING, KP_TRACKING
+    from omr_freq.analysis.margins import KD_TRACKING, KP_TRACKING
 
     xs = [m for m in ch.continuous if m.channel == "x" and m.stable]
     fastest = max(xs, key=lambda m: m.crossover_rad_s or 0.0)
@@ -1054,7 +1056,7 @@ transport delay; the zero-order hold alone costs about $T_s/2$ of delay margin):
 
 
 def _loop_delay_part(fig_paths: dict[str, str], ch: LoopChapter, claims: Sequence[Claim]) -> str:
-    from .claims_loop import LOST_RULE
+    from omr_freq.studies.ren2020.claims_loop import LOST_RULE
 
     rows = [
         [lim.observer.upper(), lim.case, f"{1e3 * lim.predicted_margin_s:.0f}",
@@ -1090,9 +1092,9 @@ must reproduce.
 
 
 def _loop_tuning_part(fig_paths: dict[str, str], ch: LoopChapter) -> str:
-    from .claims_loop import REPORT_CONSTRAINTS, REPORT_NOISE_MM
-    from .margins import KD_TRACKING, KP_TRACKING
-    from .tuning import BINDING_LABELS, VELOCITY_CUTOFF, WO_REFERENCE
+    from omr_freq.analysis.margins import KD_TRACKING, KP_TRACKING
+    from omr_freq.analysis.tuning import BINDING_LABELS, VELOCITY_CUTOFF, WO_REFERENCE
+    from omr_freq.studies.ren2020.claims_loop import REPORT_CONSTRAINTS, REPORT_NOISE_MM
 
     rows = []
     for r in ch.tuning:
@@ -1136,8 +1138,8 @@ which is what a noise limit charges it for.
 
 
 def _loop_pid_part(ch: LoopChapter) -> str:
-    from .margins import KD_TRACKING, KP_TRACKING
-    from .pid import equivalent_pid
+    from omr_freq.analysis.margins import KD_TRACKING, KP_TRACKING
+    from omr_freq.analysis.pid import equivalent_pid
 
     rows = []
     for o, n in ch.pid.items():

@@ -14,7 +14,8 @@ import control as ct
 import numpy as np
 import pytest
 
-from omr_freq.actuation import (
+from omr_freq.errors import ParameterError
+from omr_freq.models.actuation import (
     OPTITRACK,
     Actuators,
     ModelMismatch,
@@ -24,11 +25,10 @@ from omr_freq.actuation import (
     friction_disturbance,
     wheel_speeds,
 )
-from omr_freq.errors import ParameterError
-from omr_freq.model import coriolis_matrix
+from omr_freq.models.robot import coriolis_matrix
 from omr_freq.params import CHANNELS, RobotParams
-from omr_freq.sampled import plant_forces, run_sampled, simulate_sampled
-from omr_freq.simulate import FunctionReference
+from omr_freq.sim.sampled import plant_forces, run_sampled, simulate_sampled
+from omr_freq.sim.wrappers import FunctionReference
 
 P = RobotParams()
 

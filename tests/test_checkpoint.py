@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from omr_freq import montecarlo as mc
-from omr_freq.checkpoint import (
+from omr_freq.campaigns import montecarlo as mc
+from omr_freq.campaigns.checkpoint import (
     FILE_MAGIC,
     Checkpoint,
     encode_arrays,
@@ -23,7 +23,7 @@ from omr_freq.checkpoint import (
 )
 from omr_freq.cli import main
 from omr_freq.errors import CheckpointError
-from omr_freq.scenarios import scenario
+from omr_freq.studies.ren2020.scenarios import scenario
 
 SHORT = replace(scenario("circle"), duration=3.0)
 CAMPAIGN = mc.Campaign(

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from omr_freq import claims
 from omr_freq.errors import ParameterError
-from omr_freq.lti import disturbance_tf
 from omr_freq.params import RobotParams
+from omr_freq.studies.ren2020 import claims
+from omr_freq.symbolic.lti import disturbance_tf
 
 FREQ_IDS = (
     "fig5-lowest-hf-attenuation",
@@ -172,7 +172,7 @@ def test_remark1_lower_gains_by_hand(wo):
 def test_equal_noise_solver_equalizes():
     """The equal-noise comparison really matches each observer's F^ noise to SESO's (an
     independent property of the solver; the verdicts are pinned in tests/test_noise.py)."""
-    from omr_freq.claims_noise import SENSORS, equal_noise
+    from omr_freq.studies.ren2020.claims_noise import SENSORS, equal_noise
 
     for kind in SENSORS:
         c = equal_noise(kind)

@@ -10,9 +10,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from omr_freq import claims_loop
-from omr_freq.claims import VERDICTS, evaluate_claim
-from omr_freq.claims_loop import (
+from omr_freq.analysis.margins import loop_margins
+from omr_freq.params import OBSERVERS
+from omr_freq.studies.ren2020 import claims_loop
+from omr_freq.studies.ren2020.claims import VERDICTS, evaluate_claim
+from omr_freq.studies.ren2020.claims_loop import (
     CASES,
     LOST_RULE,
     TS_S,
@@ -21,8 +23,6 @@ from omr_freq.claims_loop import (
     is_lost,
     linear_delay_limit,
 )
-from omr_freq.margins import loop_margins
-from omr_freq.params import OBSERVERS
 
 
 @pytest.mark.parametrize("threshold", [0, 1, 7, 33, 100])

@@ -8,18 +8,18 @@ import math
 import numpy as np
 import pytest
 
-from omr_freq import claims
-from omr_freq.claims import VERDICTS, Claim
-from omr_freq.claims_real import (
+from omr_freq.sim.sampled import SampledResult
+from omr_freq.studies.ren2020 import claims
+from omr_freq.studies.ren2020.claims import VERDICTS, Claim
+from omr_freq.studies.ren2020.claims_real import (
     REAL_ROBOT_CLAIM_IDS,
     REAL_ROBOT_CLAIMS,
     SEEDS,
     log_ratio_distance,
     tables_realistic_robot,
 )
-from omr_freq.claims_time import PAPER_TABLE2, PAPER_TABLE3
-from omr_freq.sampled import SampledResult
-from omr_freq.sensitivity import run_real
+from omr_freq.studies.ren2020.claims_time import PAPER_TABLE2, PAPER_TABLE3
+from omr_freq.studies.ren2020.sensitivity import run_real
 
 
 @pytest.fixture(scope="module")

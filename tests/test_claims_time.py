@@ -20,17 +20,17 @@ import pytest
 import scipy.linalg
 from scipy.integrate import solve_ivp
 
-from omr_freq.claims import VERDICTS, Claim
-from omr_freq.claims_time import (
+from omr_freq.analysis.metrics import integral_abs, settling_time
+from omr_freq.params import RobotParams
+from omr_freq.studies.ren2020.claims import VERDICTS, Claim
+from omr_freq.studies.ren2020.claims_time import (
     PAPER_TABLE2,
     PAPER_TABLE3,
     TIME_DOMAIN_CLAIM_IDS,
     TIME_DOMAIN_CLAIMS,
     corner_bands,
 )
-from omr_freq.metrics import integral_abs, settling_time
-from omr_freq.params import RobotParams
-from omr_freq.scenarios import HeldGaussian, Sine, Step, run_scenario, scenario
+from omr_freq.studies.ren2020.scenarios import HeldGaussian, Sine, Step, run_scenario, scenario
 
 CONTRACT_IDS = (
     "fig6-no-posture-peaking",

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from omr_freq.controllers import (
+from omr_freq.controllers.pd import (
     CONTROLLERS,
     LPD,
     LPD_EXPERIMENT,

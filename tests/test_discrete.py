@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-from omr_freq import discrete as dm
 from omr_freq.errors import ParameterError
-from omr_freq.lti import disturbance_tf, observer_ss
+from omr_freq.observers import discrete as dm
 from omr_freq.params import OBSERVERS
+from omr_freq.symbolic.lti import disturbance_tf, observer_ss
 
 EPS = np.finfo(float).eps
 MULTIPLICITY = {"teso": 3, "reso": 2, "seso": 2}  # of the repeated pole at -wo

@@ -11,8 +11,8 @@ import pytest
 from matplotlib.figure import Figure
 
 from omr_freq import figures
+from omr_freq.analysis.frequency import compare, sweep_wo
 from omr_freq.errors import ParameterError
-from omr_freq.frequency import compare, sweep_wo
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +72,7 @@ def test_save_atomic_and_suffix(cmp, tmp_path):
 
 @pytest.fixture(scope="module")
 def circle_runs():
-    from omr_freq.scenarios import run_scenario
+    from omr_freq.studies.ren2020.scenarios import run_scenario
 
     return [run_scenario("circle", "teso", "lpd"), run_scenario("circle", "seso", "npd")]
 
@@ -96,7 +96,7 @@ def test_time_domain_figures(circle_runs):
 
 
 def test_control_voltages_needs_wheels():
-    from omr_freq.scenarios import run_scenario
+    from omr_freq.studies.ren2020.scenarios import run_scenario
 
     with pytest.raises(ParameterError, match="no wheel voltages"):
         figures.control_voltages(run_scenario("sinusoid", "seso"))
@@ -109,8 +109,8 @@ def test_gain_curves():
 
 
 def test_discrete_and_noise_figures():
-    from omr_freq import discrete
-    from omr_freq.claims_noise import SENSORS, equal_noise
+    from omr_freq.observers import discrete
+    from omr_freq.studies.ren2020.claims_noise import SENSORS, equal_noise
 
     rs = [discrete.discrete_disturbance_response("reso", 5.0, 0.02, d) for d in ("zoh", "current")]
     fig = figures.discrete_bode(rs)
@@ -123,8 +123,8 @@ def test_discrete_and_noise_figures():
 
 
 def test_campaign_boxplots():
-    from omr_freq import montecarlo
-    from omr_freq.robustness import campaign_for, win_fraction
+    from omr_freq.campaigns import montecarlo
+    from omr_freq.studies.ren2020.robustness import campaign_for, win_fraction
 
     r = montecarlo.run(campaign_for("circle"), 4, seed=1, executor="serial")
     fig = figures.campaign_boxplots(r)
@@ -134,7 +134,7 @@ def test_campaign_boxplots():
 
 
 def test_sensitivity_sweeps_figure():
-    from omr_freq import sensitivity
+    from omr_freq.studies.ren2020 import sensitivity
 
     sw = {"coulomb_n": sensitivity.sweep("coulomb_n", (0.0, 5.0), duration=5.0)}
     fig = figures.sensitivity_sweeps(sw)
@@ -146,7 +146,7 @@ def test_sensitivity_sweeps_mark_refused_points():
     """A run refused as linearly unstable gets a mark and its pair's name, not a silent gap."""
     import dataclasses
 
-    from omr_freq import sensitivity
+    from omr_freq.studies.ren2020 import sensitivity
 
     sw = sensitivity.sweep("coulomb_n", (0.0, 5.0), duration=2.0)
     unstable = np.zeros_like(sw.unstable)

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
+from omr_freq.analysis.margins import margins_table
+from omr_freq.analysis.tuning import Constraints, tradeoff, tune
 from omr_freq.errors import ParameterError
 from omr_freq.figures_loop import delay_limits_figure, sensitivity_figure, tradeoff_figure
-from omr_freq.margins import margins_table
-from omr_freq.tuning import Constraints, tradeoff, tune
 
 
 def test_sensitivity_figure(mpl):
@@ -40,7 +40,7 @@ def test_tradeoff_figure(mpl):
 
 
 def test_delay_limits_figure(mpl):
-    from omr_freq.claims_loop import delay_limit
+    from omr_freq.studies.ren2020.claims_loop import delay_limit
 
     fig = delay_limits_figure([delay_limit("seso", "rest-ideal")])
     (ax,) = fig.axes

@@ -13,10 +13,10 @@ import scipy.special
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from omr_freq import frequency as fr
-from omr_freq import lti
+from omr_freq.analysis import frequency as fr
 from omr_freq.errors import ParameterError
 from omr_freq.params import OBSERVERS, RobotParams
+from omr_freq.symbolic import lti
 
 #: Relative degree of F -> F^ (Eqs. 33-36): G = wo^k / (s + wo)^k.
 K = {"teso": 3, "reso": 2, "seso": 1}

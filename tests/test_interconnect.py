@@ -9,15 +9,15 @@ import control as ct
 import numpy as np
 import pytest
 
-from omr_freq.controllers import LPD, NPD
+from omr_freq.controllers.pd import LPD, NPD
 from omr_freq.errors import ParameterError
-from omr_freq.interconnect import FORMS, OUTPUTS, closed_loop, initial_state
-from omr_freq.observers import Observer
+from omr_freq.observers.continuous import Observer
 from omr_freq.params import RobotParams
-from omr_freq.scenarios import CircleReference
+from omr_freq.sim.control import FORMS, OUTPUTS, closed_loop, initial_state
 from omr_freq.sim.pack import pack
-from omr_freq.sim.solve import solve
+from omr_freq.sim.solver import solve
 from omr_freq.sim.spec import Loop, SolveOptions
+from omr_freq.studies.ren2020.scenarios import CircleReference
 
 P = RobotParams()
 TOL = {"solve_ivp_method": "DOP853", "solve_ivp_kwargs": {"rtol": 1e-11, "atol": 1e-12}}

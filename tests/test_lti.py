@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from omr_freq import lti
 from omr_freq.errors import ParameterError, SymbolicError
 from omr_freq.params import CHANNELS, OBSERVERS, RobotParams
-from omr_freq.symbolic import SYMBOLS, derive
+from omr_freq.symbolic import lti
+from omr_freq.symbolic.derivation import SYMBOLS, derive
 
 s_, wo_, M_ = SYMBOLS["s"], SYMBOLS["wo"], SYMBOLS["M"]
 ORDER = {"teso": 3, "reso": 2, "seso": 1}  # poles of F -> F^ (Eqs. 33-36)

@@ -21,12 +21,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from omr_freq.actuation import Actuators, Sensors
-from omr_freq.cli import main
-from omr_freq.controllers import LPD
-from omr_freq.errors import ParameterError
-from omr_freq.lti import observer_ss, sympy_to_tf
-from omr_freq.margins import (
+from omr_freq.analysis.margins import (
     KD_TRACKING,
     KP_TRACKING,
     LoopMargins,
@@ -34,11 +29,16 @@ from omr_freq.margins import (
     loop_transfer,
     margins_table,
 )
-from omr_freq.model import coriolis_matrix
-from omr_freq.observers import Observer
+from omr_freq.cli import main
+from omr_freq.controllers.pd import LPD
+from omr_freq.errors import ParameterError
+from omr_freq.models.actuation import Actuators, Sensors
+from omr_freq.models.robot import coriolis_matrix
+from omr_freq.observers.continuous import Observer
 from omr_freq.params import CHANNELS, OBSERVERS, RobotParams
-from omr_freq.sampled import sampled_loop_stability
-from omr_freq.symbolic import SYMBOLS, derive
+from omr_freq.sim.sampled import sampled_loop_stability
+from omr_freq.symbolic.derivation import SYMBOLS, derive
+from omr_freq.symbolic.lti import observer_ss, sympy_to_tf
 
 WO = 5.0
 

@@ -7,8 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from omr_freq.errors import ParameterError
-from omr_freq.metrics import (
+from omr_freq.analysis.metrics import (
     corner_responses,
     estimation_indices,
     integral_abs,
@@ -18,7 +17,8 @@ from omr_freq.metrics import (
     settling_time,
     tracking_indices,
 )
-from omr_freq.scenarios import SquareReference, run_scenario
+from omr_freq.errors import ParameterError
+from omr_freq.studies.ren2020.scenarios import SquareReference, run_scenario
 
 WO = 5.0
 

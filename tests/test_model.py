@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from omr_freq import model
 from omr_freq.errors import ParameterError
+from omr_freq.models import robot as model
 from omr_freq.params import RobotParams
-from omr_freq.symbolic import derive_robot_dynamics
+from omr_freq.symbolic.derivation import derive_robot_dynamics
 
 # Matrices of a few entries of size ~1e2 built in different operation orders: agreement to a few
 # ulp of the largest entry, so 1e-12 relative to the matrix norm leaves a wide margin.

@@ -14,17 +14,17 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from omr_freq import montecarlo as mc
-from omr_freq.controllers import LPD
+from omr_freq.analysis.metrics import tracking_indices
+from omr_freq.campaigns import montecarlo as mc
+from omr_freq.campaigns.runner import chunk_bounds
+from omr_freq.controllers.pd import LPD
 from omr_freq.errors import ParameterError, SimulationError, UnstableLoopError
-from omr_freq.metrics import tracking_indices
 from omr_freq.params import PlantModel
-from omr_freq.runner import chunk_bounds
-from omr_freq.scenarios import scenario
-from omr_freq.sensitivity import IDEAL, REALISTIC, real_loop
 from omr_freq.sim.batch import batch_metrics, batch_of
-from omr_freq.sim.solve import solve
+from omr_freq.sim.solver import solve
 from omr_freq.sim.spec import SolveOptions
+from omr_freq.studies.ren2020.scenarios import scenario
+from omr_freq.studies.ren2020.sensitivity import IDEAL, REALISTIC, real_loop
 
 SHORT_CIRCLE = replace(scenario("circle"), duration=3.0)
 
@@ -216,15 +216,9 @@ def test_grid_free_metrics_on_perturbed_draws(serial: mc.CampaignResult) -> None
     assert not _grid_free_vs_grid(serial, "RK45", 3)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="sim.loop_kernels.integrate_segment: DOP853's extra dense-output stages "
-    "(dense_coefficients) overwrite aux before metrics_point(1, ...) reads e, e' and u at the "
-    "step's end, so the grid-free int |e| and max |e| of DOP853 runs miss by up to 6e-7 (RK45, "
-    "whose dense output needs no extra stage, and the old engine agree with the grid)",
-)
 def test_grid_free_metrics_with_dop853(serial: mc.CampaignResult) -> None:
-    """The same check with DOP853 (campaigns may choose it; Campaign(method="DOP853"))."""
+    """The same check with DOP853 (campaigns may choose it; Campaign(method="DOP853")): its extra
+    dense-output stages once overwrote the step-end outputs the metrics read (misses of 6e-7)."""
     assert not _grid_free_vs_grid(serial, "DOP853", 3)
 
 
@@ -243,7 +237,7 @@ def test_peak_voltage_at_the_campaign_tolerances(serial: mc.CampaignResult) -> N
 def test_accuracy_of_the_default_tolerances(serial: mc.CampaignResult) -> None:
     """The default RK45 at rtol 3e-6, atol 1e-7 stays within the 1e-6 the campaigns promise on
     every pair of this (3 s circle) campaign, and its IAE agrees with RK45 at rtol 1e-10 to
-    1e-5 relative (measured 7e-7; DOP853 is not the reference here: see the xfail above). Over
+    1e-5 relative (measured 7e-7). Over
     150 draws of the full circle and square campaigns the error measured at most 9.8e-8 m in
     x-y, 2.1e-7 rad in theta (Campaign's docstring)."""
     acc = serial.accuracy(4, progress=False)
@@ -458,7 +452,7 @@ def test_cli_realistic_campaign(capsys: pytest.CaptureFixture) -> None:
     `simulate`'s options), with the JSON keys of the continuous campaign plus "sampled"; each
     realism flag overrides the preset; an unstable sampled loop is refused (exit 2)."""
     from omr_freq.cli import main
-    from omr_freq.robustness import campaign_for, summary_dict
+    from omr_freq.studies.ren2020.robustness import campaign_for, summary_dict
 
     argv = ["montecarlo", "circle", "--runs", "2", "--jobs", "1", "--json", "--quiet"]
     assert main([*argv, "--realistic"]) == 0

@@ -12,15 +12,15 @@ import pytest
 import scipy.integrate
 import scipy.linalg
 
-from omr_freq import claims_noise as cn
-from omr_freq import noise as nz
-from omr_freq.actuation import OPTITRACK, Sensors
-from omr_freq.controllers import LPD
+from omr_freq.analysis import noise as nz
+from omr_freq.controllers.pd import LPD
 from omr_freq.errors import ParameterError
-from omr_freq.lti import measurement_tf
+from omr_freq.models.actuation import OPTITRACK, Sensors
 from omr_freq.params import OBSERVERS, RobotParams
-from omr_freq.sampled import simulate_sampled_channel
-from omr_freq.scenarios import ConstantReference, scenario
+from omr_freq.sim.sampled import simulate_sampled_channel
+from omr_freq.studies.ren2020 import claims_noise as cn
+from omr_freq.studies.ren2020.scenarios import ConstantReference, scenario
+from omr_freq.symbolic.lti import measurement_tf
 
 SENSORS = {
     "velocity_sensor": nz.SensorModel("velocity_sensor", sigma_q_m=0.002, sigma_v_m_s=0.01),
@@ -327,9 +327,11 @@ def test_drawback_numbers_by_parseval(drawback) -> None:
 
 def test_drawback_sec4_variant_is_flagged(drawback) -> None:
     """The filtered velocity in the Sec. 4 loop (81, 18): SESO's loop has a pole pair of damping
-    below 0.05, by the eigenvalues computed here; the claim reports the same damping."""
+    below 0.05, by the eigenvalues computed here (poles at z = 0 exactly, the one-sample delays,
+    have no damping ratio); the claim reports the same damping."""
     loop = nz.noise_loop("seso", 5.0, FILTERED, 0.01, Kp=81.0, Kd=18.0)
-    s = np.log(np.linalg.eigvals(np.asarray(loop.A)).astype(complex)) / 0.01
+    z = np.linalg.eigvals(np.asarray(loop.A)).astype(complex)
+    s = np.log(z[z != 0.0]) / 0.01
     zeta = float(np.min(-s.real / np.abs(s)))
     assert 0.0 < zeta < 0.05, f"least damping {zeta}"
     assert drawback.measured["min_damping_seso_filtered_sec4_loop"] == pytest.approx(zeta)

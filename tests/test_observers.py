@@ -7,10 +7,10 @@ import pytest
 import sympy as sp
 
 from omr_freq.errors import ParameterError
-from omr_freq.lti import observer_ss_mimo
-from omr_freq.observers import Observer, observer_order
+from omr_freq.observers.continuous import Observer, observer_order
 from omr_freq.params import CHANNELS, OBSERVERS, RobotParams
-from omr_freq.symbolic import SYMBOLS, derive
+from omr_freq.symbolic.derivation import SYMBOLS, derive
+from omr_freq.symbolic.lti import observer_ss_mimo
 
 WO = 5.0
 

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from omr_freq.analysis.pid import PID_SYMBOLS, equivalent_pid
 from omr_freq.cli import main
-from omr_freq.lti import observer_ss
-from omr_freq.model import coriolis_matrix
+from omr_freq.models.robot import coriolis_matrix
 from omr_freq.params import OBSERVERS, RobotParams
-from omr_freq.pid import PID_SYMBOLS, equivalent_pid
-from omr_freq.symbolic import SYMBOLS
+from omr_freq.symbolic.derivation import SYMBOLS
+from omr_freq.symbolic.lti import observer_ss
 
 s, wo, M = SYMBOLS["s"], SYMBOLS["wo"], SYMBOLS["M"]
 kp, kd = PID_SYMBOLS["kp"], PID_SYMBOLS["kd"]

@@ -10,10 +10,10 @@ import typst
 from pypdf import PdfReader
 
 from omr_freq import report
-from omr_freq.claims import CLAIM_IDS, Claim, evaluate_claims
+from omr_freq.analysis.frequency import compare
 from omr_freq.errors import ReportError
-from omr_freq.frequency import compare
 from omr_freq.params import RobotParams
+from omr_freq.studies.ren2020.claims import CLAIM_IDS, Claim, evaluate_claims
 
 _FIGS = ("bode", "reduction", "step", "noise", "sweep")
 _FRONT_HEADER = "The paper's claims at a glance"
@@ -321,7 +321,7 @@ def test_frequency_claims_fill_the_front_table_with_closed_form_numbers():
 def test_noise_chapters_state_the_ledgers_verdicts(built):
     """The noise sections list the sensor cases primary first and quote the ledger's verdicts,
     not a verdict typed into the prose; the sweeps' caption names what was refused."""
-    from omr_freq.claims_noise import SENSORS
+    from omr_freq.studies.ren2020.claims_noise import SENSORS
 
     _, _, src = built
     by_id = {c.id: c for c in evaluate_claims(5.0)}

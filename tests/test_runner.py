@@ -20,14 +20,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from omr_freq import montecarlo as mc
-from omr_freq.checkpoint import read_checkpoint
+from omr_freq.campaigns import montecarlo as mc
+from omr_freq.campaigns.checkpoint import read_checkpoint
+from omr_freq.campaigns.runner import Chunk, execute, plan_chunks
 from omr_freq.cli import main
 from omr_freq.errors import CampaignError, ParameterError
-from omr_freq.robustness import campaign_for, summary_dict
-from omr_freq.runner import Chunk, execute, plan_chunks
-from omr_freq.scenarios import scenario
 from omr_freq.sim import batch
+from omr_freq.studies.ren2020.robustness import campaign_for, summary_dict
+from omr_freq.studies.ren2020.scenarios import scenario
 
 SHORT = replace(scenario("circle"), duration=3.0)
 CAMPAIGN = mc.Campaign(

@@ -17,15 +17,15 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from omr_freq.actuation import Actuators, ModelMismatch, Sensors, WheelFriction
-from omr_freq.controllers import LPD, NPD
-from omr_freq.discrete import DESIGNS
+from omr_freq.analysis.noise import SensorModel, noise_std
+from omr_freq.controllers.pd import LPD, NPD
 from omr_freq.errors import ParameterError, SimulationError, UnstableLoopError
-from omr_freq.model import coriolis_matrix
-from omr_freq.noise import SensorModel, noise_std
-from omr_freq.observers import Observer
+from omr_freq.models.actuation import Actuators, ModelMismatch, Sensors, WheelFriction
+from omr_freq.models.robot import coriolis_matrix
+from omr_freq.observers.continuous import Observer
+from omr_freq.observers.discrete import DESIGNS
 from omr_freq.params import OBSERVERS, RobotParams
-from omr_freq.sampled import (
+from omr_freq.sim.sampled import (
     SampledResult,
     largest_stable_Ts,
     plant_forces,
@@ -33,8 +33,15 @@ from omr_freq.sampled import (
     simulate_sampled,
     simulate_sampled_channel,
 )
-from omr_freq.scenarios import ConstantReference, HeldGaussian, Sine, Step, run, scenario
-from omr_freq.simulate import AdditiveDisturbance, FunctionSignal
+from omr_freq.sim.wrappers import AdditiveDisturbance, FunctionSignal
+from omr_freq.studies.ren2020.scenarios import (
+    ConstantReference,
+    HeldGaussian,
+    Sine,
+    Step,
+    run,
+    scenario,
+)
 
 P = RobotParams()
 
@@ -69,8 +76,8 @@ def test_converges_to_continuous_loop_at_order_one(obs: str, ctrl: str) -> None:
 def test_indices_converge_to_continuous(circle_seso: SampledResult) -> None:
     """At 2 ms the sampled indices of the circle are within 1 % of simulate.py's (SESO + NPD),
     and at 10 ms within 5 % (the sample delay of ZOH costs about Ts/2)."""
-    from omr_freq.metrics import tracking_indices
-    from omr_freq.scenarios import run_scenario
+    from omr_freq.analysis.metrics import tracking_indices
+    from omr_freq.studies.ren2020.scenarios import run_scenario
 
     cont = tracking_indices(run_scenario("circle", "seso", "npd"))
     fine = run_sampled("circle", "seso", "npd", Ts=0.002).tracking_indices()
@@ -84,8 +91,8 @@ def test_square_corners_on_samples() -> None:
     """The square's corners fall on the samples at 10 ms: the sampled reference takes the new
     side's velocity at t = 10, 20, 30 s (right limit), and the run tracks like the continuous
     loop (IAExy within 5 %)."""
-    from omr_freq.metrics import tracking_indices
-    from omr_freq.scenarios import run_scenario
+    from omr_freq.analysis.metrics import tracking_indices
+    from omr_freq.studies.ren2020.scenarios import run_scenario
 
     r = run_sampled("square", "seso", "npd", Ts=0.01)
     for corner, v in ((10.0, (0.0, 0.1)), (20.0, (-0.1, 0.0)), (30.0, (0.0, -0.1))):
@@ -115,7 +122,7 @@ def test_between_sample_integration_converges() -> None:
 
 def test_compiled_plant_is_model_py() -> None:
     """The compiled right-hand side gives tau = B(theta) u and F = C(theta') q' of model.py."""
-    from omr_freq.model import input_matrix
+    from omr_freq.models.robot import input_matrix
 
     rng = np.random.default_rng(3)
     for _ in range(5):
@@ -258,7 +265,7 @@ def test_delay_with_observer_told_the_applied_force() -> None:
     """With ``observer_input="applied"`` the observer is updated with the force acting now."""
     act = Actuators(delay_samples=2, observer_input="applied")
     r = run_sampled("circle", "seso", "npd", actuators=act, duration=2.0)
-    from omr_freq.model import input_matrix
+    from omr_freq.models.robot import input_matrix
 
     for k in (0, 1, 50, 150):
         want = input_matrix(P, r.q_measured[k, 2]) @ r.u[k]
@@ -377,8 +384,8 @@ def test_mismatch_changes_plant_not_observer(circle_seso: SampledResult) -> None
 def test_robot_additive_disturbance_matches_continuous() -> None:
     """A sine on x and a step on theta of Eq. (1): at 2 ms the sampled loop is within 1 mm of
     simulate.py over 3 s."""
-    from omr_freq.scenarios import CircleReference
-    from omr_freq.simulate import simulate
+    from omr_freq.sim.wrappers import simulate
+    from omr_freq.studies.ren2020.scenarios import CircleReference
 
     dist = AdditiveDisturbance(x=Sine(20.0, 2.0), theta=Step(1.0, 0.5))
     kw = dict(duration=3.0, q0=(0.8, 0.0, 0.0), disturbance=dist)
@@ -597,7 +604,7 @@ def test_largest_stable_Ts_brackets_the_run(obs, ctrl) -> None:
     c11 = [coriolis_matrix(P, 0.0)[0, 0]]
     T = largest_stable_Ts(x_only, ctrl, upper=10.0, damping=c11)
     assert T is not None and 1e-3 < T < 10.0, f"Ts_max = {T}"
-    from omr_freq.sampled import sampled_loop_stability
+    from omr_freq.sim.sampled import sampled_loop_stability
 
     assert sampled_loop_stability(x_only, ctrl, T, damping=c11).stable
     assert not sampled_loop_stability(x_only, ctrl, T * 1.002, damping=c11).stable
@@ -622,7 +629,7 @@ def test_unstable_robot_loop_is_refused() -> None:
                  "allow_unstable"):  # fmt: skip
         assert part in msg, f"{part!r} missing from: {msg}"
     assert e.spectral_radius > 1.0 and e.Ts == 10.0 and e.wo == 5.0
-    from omr_freq.sampled import sampled_loop_stability
+    from omr_freq.sim.sampled import sampled_loop_stability
 
     assert e.largest_stable_Ts is not None
     assert sampled_loop_stability("seso", "npd", e.largest_stable_Ts).stable
@@ -653,7 +660,7 @@ def test_unstable_loop_error_pickles() -> None:
 def test_estimate_maps_give_the_observers_F_hat(design: str) -> None:
     """TESO's third estimate from :func:`estimate_maps` is -F^/M: -M (E z + E_y y) equals the F^
     the run used, at every sample, for each design (ties the maps to the discrete design)."""
-    from omr_freq.sampled import estimate_maps
+    from omr_freq.sim.sampled import estimate_maps
 
     r = run_sampled("circle", "teso", "lpd", design=design, duration=2.0)
     E, E_y = estimate_maps(r.discrete_observers, design)
@@ -664,7 +671,7 @@ def test_estimate_maps_give_the_observers_F_hat(design: str) -> None:
 def test_pd_on_estimated_feeds_the_estimates() -> None:
     """With ``pd_on="estimated"`` tau = M (qd'' - Kp (q^ - qd) - Kd (q'^ - qd')) + F^ with TESO's
     q^, q'^; the run differs from the measured variant and says which it is."""
-    from omr_freq.sampled import estimate_maps
+    from omr_freq.sim.sampled import estimate_maps
 
     sens = Sensors(sigma_xy_mm=2.0, sigma_theta_mrad=8.0, velocity="filtered")
     r = run_sampled("circle", "teso", "lpd", sensors=sens, duration=3.0, pd_on="estimated")

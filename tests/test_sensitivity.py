@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from omr_freq.actuation import OPTITRACK, ModelMismatch, Sensors, WheelFriction
 from omr_freq.errors import ParameterError
-from omr_freq.sampled import SampledResult
-from omr_freq.sensitivity import (
+from omr_freq.models.actuation import OPTITRACK, ModelMismatch, Sensors, WheelFriction
+from omr_freq.sim.sampled import SampledResult
+from omr_freq.studies.ren2020.sensitivity import (
     IDEAL,
     INDICES,
     PAIRS,
@@ -212,7 +212,7 @@ def test_sweep_records_divergence(monkeypatch: pytest.MonkeyPatch) -> None:
     diverged (NaN, the mask, the message with the time), not raised, and not counted as
     unstable."""
     from omr_freq import layout
-    from omr_freq.sim import solve as sim_solve
+    from omr_freq.sim import solver as sim_solve
 
     real = sim_solve.solve
 
@@ -252,7 +252,7 @@ def test_sweeps_match_the_scipy_backend(noise_sweep: Sweep) -> None:
     """Each sweep point is a campaign run of real_loop through sim.solve (numba); solve_ivp's
     DOP853 between the same samples (the scipy backend) gives the same indices to 1e-7
     relative (both integrate to rtol 1e-9; measured 1.7e-9)."""
-    from omr_freq.sim.solve import solve
+    from omr_freq.sim.solver import solve
     from omr_freq.sim.spec import SolveOptions
 
     opts = SolveOptions("DOP853", 1e-9, 1e-12)
@@ -268,8 +268,8 @@ def test_sweeps_match_the_scipy_backend(noise_sweep: Sweep) -> None:
 def test_real_loop_is_the_sampled_robot_of_run_sampled() -> None:
     """real_loop maps a RealConfig onto the loop omr_freq.sampled.run_sampled builds from the
     same options itself (robot and seeded channel scenario): the same run, bit for bit."""
-    from omr_freq.actuation import Actuators
-    from omr_freq.sampled import run_sampled
+    from omr_freq.models.actuation import Actuators
+    from omr_freq.sim.sampled import run_sampled
 
     for name, o, c, cfg in (("square", "teso", "lpd", REALISTIC.with_value("delay_samples", 2)),
                             ("stochastic", "seso", "lpd", replace(REALISTIC, seed=3))):  # fmt: skip

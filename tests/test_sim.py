@@ -17,13 +17,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from omr_freq.controllers import LPD, NPD, make_controller
+from omr_freq.controllers.pd import LPD, NPD, make_controller
 from omr_freq.errors import ParameterError
-from omr_freq.observers import Observer
+from omr_freq.observers.continuous import Observer
 from omr_freq.params import OBSERVERS, PlantModel, RobotParams
-from omr_freq.scenarios import CircleReference, scenario
-from omr_freq.sim.solve import solve
+from omr_freq.sim.solver import solve
 from omr_freq.sim.spec import Loop, Sampling, SolveOptions
+from omr_freq.studies.ren2020.scenarios import CircleReference, scenario
 
 TIGHT = SolveOptions(method="DOP853", rtol=1e-10, atol=1e-12, dt_output=0.01)
 # The paper's loops over their start-up transients and (square) two corners.
@@ -94,7 +94,7 @@ def test_backends_agree_on_random_loops(robot, plant_scale, ctrl, name, wo, q0, 
 def test_sampled_numba_and_scipy_agree(name: str, obs: str, ctrl: str) -> None:
     """The realistic sampled robot (noise, filtered velocity, saturation, friction, mismatch,
     delay): the compiled and the solve_ivp integration between samples agree."""
-    from omr_freq.actuation import OPTITRACK, Actuators, ModelMismatch, WheelFriction
+    from omr_freq.models.actuation import OPTITRACK, Actuators, ModelMismatch, WheelFriction
 
     base = _paper_loop(name, obs, ctrl, duration=10.0)
     loop = base.replace(

@@ -15,13 +15,22 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from omr_freq import model
-from omr_freq.controllers import LPD, NPD, control_force
+from omr_freq.controllers.pd import LPD, NPD, control_force
 from omr_freq.errors import ParameterError, SimulationError
-from omr_freq.interconnect import closed_loop, initial_state
-from omr_freq.observers import Observer
+from omr_freq.models import robot as model
+from omr_freq.observers.continuous import Observer
 from omr_freq.params import OBSERVERS, RobotParams
-from omr_freq.scenarios import (
+from omr_freq.sim.control import closed_loop, initial_state
+from omr_freq.sim.pack import affine_in_angle
+from omr_freq.sim.wrappers import (
+    AdditiveDisturbance,
+    FunctionReference,
+    FunctionSignal,
+    SimulationResult,
+    simulate,
+    simulate_channel,
+)
+from omr_freq.studies.ren2020.scenarios import (
     SCENARIO_NAMES,
     CircleReference,
     ConstantReference,
@@ -32,15 +41,6 @@ from omr_freq.scenarios import (
     run,
     run_scenario,
     scenario,
-)
-from omr_freq.sim.pack import affine_in_angle
-from omr_freq.simulate import (
-    AdditiveDisturbance,
-    FunctionReference,
-    FunctionSignal,
-    SimulationResult,
-    simulate,
-    simulate_channel,
 )
 
 P = RobotParams()

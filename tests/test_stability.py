@@ -10,10 +10,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from omr_freq.controllers import LPD, NPD
-from omr_freq.errors import ParameterError
-from omr_freq.scenarios import run_scenario
-from omr_freq.stability import (
+from omr_freq.analysis.stability import (
     THEOREM1_DERIVATION,
     THEOREM2_DERIVATION,
     _impulse,
@@ -26,6 +23,9 @@ from omr_freq.stability import (
     theorem1_sigma,
     theorem2_rho,
 )
+from omr_freq.controllers.pd import LPD, NPD
+from omr_freq.errors import ParameterError
+from omr_freq.studies.ren2020.scenarios import run_scenario
 
 WO = 5.0
 

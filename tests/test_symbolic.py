@@ -10,7 +10,7 @@ import typst
 
 from omr_freq.errors import ParameterError
 from omr_freq.params import OBSERVERS
-from omr_freq.symbolic import (
+from omr_freq.symbolic.derivation import (
     SYMBOLS,
     derive,
     derive_robot_dynamics,

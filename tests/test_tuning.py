@@ -8,12 +8,10 @@ import json
 import numpy as np
 import pytest
 
-from omr_freq import tuning
-from omr_freq.actuation import Sensors
-from omr_freq.cli import main
-from omr_freq.margins import loop_margins
-from omr_freq.noise import SensorModel, noise_std
-from omr_freq.tuning import (
+from omr_freq.analysis import tuning
+from omr_freq.analysis.margins import loop_margins
+from omr_freq.analysis.noise import SensorModel, noise_std
+from omr_freq.analysis.tuning import (
     Constraints,
     TuningError,
     observer_noise_std,
@@ -21,6 +19,8 @@ from omr_freq.tuning import (
     tradeoff,
     tune,
 )
+from omr_freq.cli import main
+from omr_freq.models.actuation import Sensors
 
 GRID = np.geomspace(1.0, 30.0, 12)
 

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import math
 
-from ..layout import ACT_CONSTANT, ACT_GENERAL, CTRL_NPD
-from .omr_kernels import OMR_B, b_entry
+from omr_freq.layout import ACT_CONSTANT, ACT_GENERAL, CTRL_NPD
+from omr_freq.models.omr_kernels import OMR_B, b_entry
 
 __all__ = ["KERNELS", "obs_stride"]
 

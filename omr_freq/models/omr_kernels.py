@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 
-from ..layout import PLANT_OMR
+from omr_freq.layout import PLANT_OMR
 
 __all__ = [
     "KERNELS",

@@ -27,8 +27,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import ParameterError, check_positive
-from ..params import CHANNELS
+from omr_freq.errors import ParameterError, check_positive
+from omr_freq.params import CHANNELS
 
 __all__ = [
     "AdditiveDisturbance",

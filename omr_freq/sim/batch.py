@@ -18,14 +18,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import layout as L
-from ..errors import ParameterError
-from ..params import CHANNELS, PlantModel, RobotParams
-from .codegen import kernels
-from .pack import actuation_block, pack, plant_block
-from .spec import Loop, SolveOptions
-from .stepper import I_NFEV, I_SIZE, I_STATUS, I_T
-from .tableau import METHODS, tableau
+from omr_freq import layout as L
+from omr_freq.errors import ParameterError
+from omr_freq.params import CHANNELS, PlantModel, RobotParams
+from omr_freq.sim.codegen import kernels
+from omr_freq.sim.pack import actuation_block, pack, plant_block
+from omr_freq.sim.spec import Loop, SolveOptions
+from omr_freq.sim.stepper import I_NFEV, I_SIZE, I_STATUS, I_T
+from omr_freq.sim.tableau import METHODS, tableau
 
 __all__ = ["Batch", "BatchMetrics", "batch_metrics", "batch_of", "metric_names"]
 

@@ -340,6 +340,42 @@ def metrics_point(row, ix, aux, met, MW):
 # --- the segment integrator and the drivers -----------------------------------------------------
 
 
+def step_end(
+    t, h, t_new, k, ix, P, TI, TB, sysk, uh, W, K, G, aux, tgrid, g, g_end, X, want_met, met, MW,
+    info,
+):  # fmt: skip
+    """After an accepted step from t to t_new: the dense output on the grid points it covers and,
+    if ``want_met``, its metrics. Returns the next grid index."""
+    n = K.shape[1]
+    deg = TI[TI_DEG]
+    if want_met:
+        # aux holds the outputs at t_new (the FSAL evaluation asked for them): read them before
+        # the dense output's extra stages (DOP853) overwrite aux.
+        metrics_point(1, ix, aux, met, MW)
+    if not (want_met or (g < g_end and tgrid[g] <= t_new)):
+        return g
+    info[I_NFEV] += dense_coefficients(t, h, k, ix, P, W, K, G, TI, TB, aux, sysk, uh, n)
+    while g < g_end and tgrid[g] <= t_new:
+        if tgrid[g] == t_new:  # the step's end is its solution, not the interpolant's
+            for i in range(n):
+                X[g, i] = W[W_YNEW, i]
+        else:
+            th = (tgrid[g] - t) / h
+            for i in range(n):
+                X[g, i] = dense_value(G, W[W_Y], th, i, deg)
+        g += 1
+    if want_met:
+        error_step(t, h, W[W_Y], G, deg, ix, P, k, met, MW)
+        if ix[H_PLANT] == PLANT_OMR:
+            peak_voltage_step(t, h, W[W_Y], G, deg, ix, P, k, met, MW, n)
+        for j in range(ix[H_NC]):
+            MW[MW_EV, j] = MW[MW_EV + 5, j]
+            MW[MW_ED, j] = MW[MW_ED + 5, j]
+        for i in range(3):
+            MW[MW_UV, i] = MW[MW_UV + 1, i]
+    return g
+
+
 def integrate_segment(
     a, b, h0, k, ix, P, TI, TB, tol, sysk, uh, W, K, G, aux, tgrid, g, g_end, X, want_met, met,
     MW, info,
@@ -354,7 +390,6 @@ def integrate_segment(
     rtol = tol[0]
     atol = tol[1]
     ns = TI[TI_NS]
-    deg = TI[TI_DEG]
     order = TI[TI_ORDER]
     err_exp = -1.0 / (order + 1)
     system_rhs(sysk, a, W[W_Y], k, ix, P, W[W_DX], aux, want_met, uh)
@@ -420,28 +455,8 @@ def integrate_segment(
             info[I_STATUS] = S_DIVERGED
             info[I_T] = t_new
             return g
-        if want_met or (g < g_end and tgrid[g] <= t_new):
-            info[I_NFEV] += dense_coefficients(t, h, k, ix, P, W, K, G, TI, TB, aux, sysk, uh, n)
-            while g < g_end and tgrid[g] <= t_new:
-                if tgrid[g] == t_new:  # the step's end is its solution, not the interpolant's
-                    for i in range(n):
-                        X[g, i] = W[W_YNEW, i]
-                else:
-                    th = (tgrid[g] - t) / h
-                    for i in range(n):
-                        X[g, i] = dense_value(G, W[W_Y], th, i, deg)
-                g += 1
-            if want_met:
-                # aux still holds the outputs at t_new (the FSAL evaluation asked for them).
-                metrics_point(1, ix, aux, met, MW)
-                error_step(t, h, W[W_Y], G, deg, ix, P, k, met, MW)
-                if ix[H_PLANT] == PLANT_OMR:
-                    peak_voltage_step(t, h, W[W_Y], G, deg, ix, P, k, met, MW, n)
-                for j in range(ix[H_NC]):
-                    MW[MW_EV, j] = MW[MW_EV + 5, j]
-                    MW[MW_ED, j] = MW[MW_ED + 5, j]
-                for i in range(3):
-                    MW[MW_UV, i] = MW[MW_UV + 1, i]
+        g = step_end(t, h, t_new, k, ix, P, TI, TB, sysk, uh, W, K, G, aux, tgrid, g, g_end, X,
+                     want_met, met, MW, info)  # fmt: skip
         t = t_new
         for i in range(n):
             W[W_Y, i] = W[W_YNEW, i]
@@ -759,8 +774,8 @@ def sampled_run(x0, z0, xf0, edges, ix, P, TI, TB, tol, NQ, NV, REC, UAPP, UCMD,
 
 KERNELS = (
     loop_rhs, loop_body, held_rhs, system_rhs, err_at, root_in, wheel_voltage, golden_peak,
-    peak_voltage_step, error_step, metrics_point, integrate_segment, scratch, continuous_run,
-    continuous_batch, outputs, grid, segment_of, sample_command, sampled_actuate, sample_update,
-    sampled_run,
+    peak_voltage_step, error_step, metrics_point, step_end, integrate_segment, scratch,
+    continuous_run, continuous_batch, outputs, grid, segment_of, sample_command, sampled_actuate,
+    sample_update, sampled_run,
 )  # fmt: skip
 INLINE = (loop_body,)

@@ -14,14 +14,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import layout as L
-from ..errors import ParameterError
-from ..model import coriolis_matrix, input_matrix, input_matrix_inv
-from ..model import plant_block as plant_block_of
-from ..models.block_kernels import ACT_SIZE, obs_stride
-from ..models.signals_kernels import DIST_ROW, REF_ROW, reference_eval
-from ..params import CHANNELS, RobotParams
-from .spec import Loop
+from omr_freq import layout as L
+from omr_freq.errors import ParameterError
+from omr_freq.models.block_kernels import ACT_SIZE, obs_stride
+from omr_freq.models.robot import coriolis_matrix, input_matrix, input_matrix_inv
+from omr_freq.models.robot import plant_block as plant_block_of
+from omr_freq.models.signals_kernels import DIST_ROW, REF_ROW, reference_eval
+from omr_freq.params import CHANNELS, RobotParams
+from omr_freq.sim.spec import Loop
 
 __all__ = ["Packed", "affine_in_angle", "build_header", "pack", "signals_of"]
 
@@ -294,15 +294,15 @@ def build_header(loop: Loop, nseg: int, r: int, blocks: dict[str, Array], flags:
 
 
 def pack(loop: Loop, tabulate: bool = True) -> Packed:
-    """The loop as kernel arrays (continuous or sampled).
+    """The continuous loop as kernel arrays (any loop: :func:`.sampled_pack.pack_loop`).
 
     ``tabulate=False`` leaves the reference and disturbance tables at zero, for a caller that
     writes the signals' values into them time by time (:func:`write_signals`).
     """
     if loop.sampling is not None:
-        from .sampled_pack import pack_sampled  # the discrete observer bank and the sensors
-
-        return pack_sampled(loop)
+        raise ParameterError(
+            "pack() packs continuous loops; a sampled loop: sampled_pack.pack_loop"
+        )
     edges = edges_of(loop)
     nc = len(loop.channels)
     if tabulate:

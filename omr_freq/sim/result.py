@@ -13,14 +13,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ParameterError, check_choice
+from omr_freq.errors import ParameterError, check_choice
 
 if TYPE_CHECKING:
     import control as ct
     import pandas as pd
     from matplotlib.figure import Figure
 
-    from .spec import Loop, SolveOptions
+    from omr_freq.sim.spec import Loop, SolveOptions
 
 __all__ = ["PER_CHANNEL", "SimulationResult"]
 
@@ -262,7 +262,7 @@ class SimulationResult:
 
         ``measured`` (sampled runs): use the measured error q_m - qd instead of the true one.
         """
-        from .. import metrics
+        from omr_freq.analysis import metrics
 
         source = self
         if measured:
@@ -276,7 +276,7 @@ class SimulationResult:
 
     def estimation_indices(self, channel: str = "x", band: float | None = None) -> dict[str, float]:
         """:func:`omr_freq.metrics.estimation_indices` of F^ - F."""
-        from .. import metrics
+        from omr_freq.analysis import metrics
 
         check_choice("channel", channel, self.channels)
         return metrics.estimation_indices(self, channel, band)  # type: ignore[arg-type]
@@ -319,7 +319,7 @@ class SimulationResult:
 
     def plot(self, channel: str | None = None) -> Figure:
         """Tracking error, disturbance and estimate, gains and input (a matplotlib Figure)."""
-        from ..figures import simulation_overview
+        from omr_freq.figures import simulation_overview
 
         return simulation_overview(self, channel)
 

@@ -6,26 +6,27 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import layout as L
-from ..discrete import check_pd_on, discrete_observer, estimate_maps
-from ..lti import observer_ss
-from ..models.block_kernels import ACT_SIZE, obs_stride
-from ..symbolic import derive
-from .loop_kernels import SAMP_SIZE
-from .pack import (
+from omr_freq import layout as L
+from omr_freq.models.block_kernels import ACT_SIZE, obs_stride
+from omr_freq.observers.discrete import check_pd_on, discrete_observer, estimate_maps
+from omr_freq.sim.loop_kernels import SAMP_SIZE
+from omr_freq.sim.pack import (
     Packed,
     actuation_block,
     build_header,
     controller_block,
     disturbance_table,
     edges_of,
+    pack,
     plant_block,
     reference_table,
     signals_of,
 )
-from .spec import Loop
+from omr_freq.sim.spec import Loop
+from omr_freq.symbolic.derivation import derive
+from omr_freq.symbolic.lti import observer_ss
 
-__all__ = ["pack_sampled"]
+__all__ = ["pack_loop", "pack_sampled"]
 
 Array = NDArray[np.float64]
 
@@ -130,3 +131,9 @@ def pack_sampled(loop: Loop) -> Packed:
         ix=ix, P=P, edges=edges, x0=x0, z0=z0, xf0=xf0, noise_q=noise.n_q, noise_v=noise.n_v,
         discrete_observers=parts,
     )  # fmt: skip
+
+
+def pack_loop(loop: Loop, tabulate: bool = True) -> Packed:
+    """Any loop as kernel arrays: :func:`pack_sampled` for a sampled one, else
+    :func:`~omr_freq.sim.pack.pack` (``tabulate`` as there; a sampled loop is always tabulated)."""
+    return pack_sampled(loop) if loop.sampling is not None else pack(loop, tabulate)

@@ -6,13 +6,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import layout as L
-from ..errors import SimulationError
-from .codegen import kernels
-from .loop_kernels import AUX, NREC
-from .pack import Packed
-from .result import SimulationResult
-from .spec import Loop, SolveOptions
+from omr_freq import layout as L
+from omr_freq.errors import SimulationError
+from omr_freq.sim.assemble import sampled_arrays, sampled_result, status_error
+from omr_freq.sim.codegen import kernels
+from omr_freq.sim.loop_kernels import AUX, NREC
+from omr_freq.sim.pack import Packed
+from omr_freq.sim.result import SimulationResult
+from omr_freq.sim.spec import Loop, SolveOptions
 
 __all__ = ["solve_sampled_scipy"]
 
@@ -23,13 +24,11 @@ def solve_sampled_scipy(loop: Loop, options: SolveOptions, pk: Packed) -> Simula
     """:func:`omr_freq.sim.solve` of a sampled loop with ``backend="scipy"``."""
     from scipy.integrate import solve_ivp
 
-    from .solve import _sampled_arrays, _sampled_result, status_error
-
     k = kernels()
     nc = len(loop.channels)
     s = loop.sampling
     N = loop.n_samples
-    arr = _sampled_arrays(loop)
+    arr = sampled_arrays(loop)
     ZS = np.zeros((N + 1, pk.z0.size))
     aux = np.zeros(len(AUX) * nc + 3)
     work = np.zeros(pk.z0.size)
@@ -69,4 +68,4 @@ def solve_sampled_scipy(loop: Loop, options: SolveOptions, pk: Packed) -> Simula
             if not np.all(np.abs(x) < options.state_bound):
                 raise status_error(L.S_DIVERGED, b, options)
             a = b
-    return _sampled_result(loop, options, "scipy", pk, arr, ZS, count[0])
+    return sampled_result(loop, options, "scipy", pk, arr, ZS, count[0])

@@ -16,12 +16,12 @@ from typing import Literal
 
 import numpy as np
 
-from ..actuation import Actuators, Sensors, WheelFriction
-from ..controllers import LPD, NPD
-from ..discrete import DESIGNS, Design, check_Ts
-from ..errors import ParameterError, check_choice, check_positive
-from ..observers import Observer
-from ..params import CHANNELS, PlantModel, RobotParams
+from omr_freq.controllers.pd import LPD, NPD
+from omr_freq.errors import ParameterError, check_choice, check_positive
+from omr_freq.models.actuation import Actuators, Sensors, WheelFriction
+from omr_freq.observers.continuous import Observer
+from omr_freq.observers.discrete import DESIGNS, Design, check_Ts
+from omr_freq.params import CHANNELS, PlantModel, RobotParams
 
 __all__ = ["BACKENDS", "Loop", "Sampling", "SolveOptions"]
 

@@ -26,8 +26,8 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 from numpy.typing import NDArray
 
-from ..errors import ParameterError, check_choice
-from .stepper import TI_SIZE
+from omr_freq.errors import ParameterError, check_choice
+from omr_freq.sim.stepper import TI_SIZE
 
 __all__ = ["METHODS", "Tableau", "tableau"]
 

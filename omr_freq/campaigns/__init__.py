@@ -1,0 +1,1 @@
+"""Campaigns: many runs of any loop on any executor, retried, checkpointed and resumable."""

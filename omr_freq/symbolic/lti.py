@@ -1,0 +1,264 @@
+"""The one boundary from SymPy to python-control.
+
+Every python-control object of the toolkit is built here from a
+:class:`~omr_freq.symbolic.Derivation`;
+an expression that still holds a free symbol after substitution is refused, never guessed.
+
+python-control is imported inside the functions that build its objects: it pulls in matplotlib
+(about 1 s), which a process that only needs the numeric matrices (:func:`observer_matrices`, the
+compiled loop) should not pay for.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import scipy.linalg
+import sympy as sp
+
+from omr_freq.errors import SymbolicError, check_choice
+from omr_freq.params import CHANNELS, OBSERVERS, Channel, ObserverName, RobotParams, check_wo
+from omr_freq.symbolic.derivation import SYMBOLS, derive
+
+if TYPE_CHECKING:
+    import control as ct
+
+__all__ = [
+    "disturbance_ss",
+    "disturbance_tf",
+    "disturbance_tf_mimo",
+    "error_ss",
+    "measurement_tf",
+    "observer_matrices",
+    "observer_ss",
+    "observer_ss_mimo",
+    "position_noise_tf",
+    "sympy_to_tf",
+]
+
+_s = SYMBOLS["s"]
+
+
+def _numeric_subs(wo: float, M_j: float | None) -> dict[sp.Symbol, float]:
+    subs: dict[sp.Symbol, float] = {SYMBOLS["wo"]: check_wo(wo)}
+    if M_j is not None:
+        subs[SYMBOLS["M"]] = M_j
+    return subs
+
+
+def _check_numeric(expr: sp.Basic, what: str, allowed: set[sp.Symbol]) -> None:
+    leftover = expr.free_symbols - allowed
+    if leftover:
+        raise SymbolicError(
+            f"{what} still has free symbols {sorted(map(str, leftover))} after substitution; "
+            "give a value for each (for example `wo` or the channel's inertia)"
+        )
+
+
+def sympy_to_tf(
+    expr: sp.Expr,
+    subs: dict[sp.Symbol, float],
+    name: str | None = None,
+    inputs: str = "u",
+    outputs: str = "y",
+) -> ct.TransferFunction:
+    """Convert a rational function of ``s`` to a python-control ``TransferFunction``.
+
+    Parameters
+    ----------
+    expr
+        Rational expression in the Laplace variable ``s``.
+    subs
+        Values for every other symbol.
+    name, inputs, outputs
+        python-control signal names.
+
+    Raises
+    ------
+    SymbolicError
+        If a free symbol other than ``s`` remains after substitution.
+    """
+    numeric = sp.cancel(sp.together(expr.subs(subs)))
+    _check_numeric(numeric, f"transfer function {name or expr}", {_s})
+    num, den = sp.fraction(numeric)
+    num_c = [float(c) for c in sp.Poly(num, _s).all_coeffs()]
+    den_c = [float(c) for c in sp.Poly(den, _s).all_coeffs()]
+    lead = den_c[0]
+    import control as ct
+
+    return ct.tf(
+        np.array(num_c) / lead, np.array(den_c) / lead, name=name, inputs=inputs, outputs=outputs
+    )
+
+
+def _matrix(m: sp.Matrix, subs: dict[sp.Symbol, float], what: str) -> np.ndarray:
+    numeric = m.subs(subs)
+    _check_numeric(numeric, what, set())
+    return np.array(numeric.tolist(), dtype=float)
+
+
+def _M(params: RobotParams | None, channel: Channel) -> float:
+    check_choice("channel", channel, CHANNELS)
+    return (params or RobotParams()).M_channel(channel)
+
+
+def disturbance_tf(observer: ObserverName, wo: float) -> ct.TransferFunction:
+    """F_j -> F^_j of one channel (Eqs. 33-36), from the derived expression; independent of M_j."""
+    d = derive(observer)
+    return sympy_to_tf(
+        d.disturbance_tf_wo, _numeric_subs(wo, None), name=observer, inputs="F", outputs="F_hat"
+    )
+
+
+def disturbance_ss(observer: ObserverName, wo: float) -> ct.StateSpace:
+    """F_j -> F^_j as a ``StateSpace`` built from the error dynamics, not from the TF.
+
+    With zeta = x~ - E F the error dynamics x~' = A x~ + E F' become zeta' = A zeta + A E F and
+    F^ = F + M x~_d = M zeta_d + (1 + M E_d) F; the result is the same for every M (checked in tests
+    with M = 1).
+    """
+    d = derive(observer)
+    A, E = d.error_A.subs(d.spec.gain_subs), d.error_E
+    n, k = d.spec.order, d.spec.disturbance_index
+    e_d = sp.Matrix([[1 if i == k else 0 for i in range(n)]])
+    M = SYMBOLS["M"]
+    subs = _numeric_subs(wo, 1.0)
+    import control as ct
+
+    return ct.ss(
+        _matrix(A, subs, "error dynamics A"),
+        _matrix(A * E, subs, "error dynamics A E"),
+        _matrix(M * e_d, subs, "output row"),
+        _matrix(sp.Matrix([[1 + M * E[k]]]), subs, "feedthrough"),
+        name=f"{observer}_ss",
+        inputs="F",
+        outputs="F_hat",
+        states=[str(x) for x in d.spec.errors],
+    )
+
+
+def error_ss(
+    observer: ObserverName, wo: float, params: RobotParams | None = None, channel: Channel = "x"
+) -> ct.StateSpace:
+    """Error dynamics x~' = A x~ + E F' of one channel, output every error state."""
+    d = derive(observer)
+    subs = _numeric_subs(wo, _M(params, channel))
+    A = _matrix(d.error_A.subs(d.spec.gain_subs), subs, "error dynamics A")
+    import control as ct
+
+    return ct.ss(
+        A,
+        _matrix(d.error_E, subs, "error dynamics E"),
+        np.eye(A.shape[0]),
+        np.zeros((A.shape[0], 1)),
+        name=f"{observer}_error",
+        inputs="Fdot",
+        outputs=[str(x) for x in d.spec.errors],
+        states=[str(x) for x in d.spec.errors],
+    )
+
+
+def observer_matrices(
+    observer: ObserverName, wo: float, params: RobotParams | None = None, channel: Channel = "x"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Numeric (A, B, C, D) of one channel's realizable observer: inputs [y, tau], output F^."""
+    real = derive(observer).realization_wo
+    subs = _numeric_subs(wo, _M(params, channel))
+    return (
+        _matrix(real.A, subs, "realization A"),
+        _matrix(real.B, subs, "realization B"),
+        _matrix(real.C, subs, "realization C"),
+        _matrix(real.D, subs, "realization D"),
+    )
+
+
+def observer_ss(
+    observer: ObserverName, wo: float, params: RobotParams | None = None, channel: Channel = "x"
+) -> ct.StateSpace:
+    """The realizable observer of one channel: inputs [y, tau], output F^ (N or N m).
+
+    ``y`` is the measured signal: q_j for TESO, q'_j for RESO and SESO.
+    """
+    import control as ct
+
+    real = derive(observer).realization_wo
+    return ct.ss(
+        *observer_matrices(observer, wo, params, channel),
+        name=f"{observer}_{channel}",
+        inputs=[f"y_{channel}", f"tau_{channel}"],
+        outputs=f"F_hat_{channel}",
+        states=[f"{x}_{channel}" for x in real.states],
+    )
+
+
+def observer_ss_mimo(
+    observer: ObserverName, wo: float, params: RobotParams | None = None
+) -> ct.StateSpace:
+    """The three-channel observer.
+
+    Inputs [y_x, y_y, y_theta, tau_x, tau_y, tau_theta], outputs [F^_x, F^_y, F^_theta].
+    """
+    check_choice("observer", observer, OBSERVERS)
+    parts = [observer_ss(observer, wo, params, c) for c in CHANNELS]
+    A = scipy.linalg.block_diag(*(p.A for p in parts))
+    B_y = scipy.linalg.block_diag(*(p.B[:, :1] for p in parts))
+    B_tau = scipy.linalg.block_diag(*(p.B[:, 1:] for p in parts))
+    C = scipy.linalg.block_diag(*(p.C for p in parts))
+    D = np.hstack([np.diag([p.D[0, 0] for p in parts]), np.diag([p.D[0, 1] for p in parts])])
+    import control as ct
+
+    return ct.ss(
+        A,
+        np.hstack([B_y, B_tau]),
+        C,
+        D,
+        name=observer,
+        inputs=[f"y_{c}" for c in CHANNELS] + [f"tau_{c}" for c in CHANNELS],
+        outputs=[f"F_hat_{c}" for c in CHANNELS],
+        states=[name for p in parts for name in p.state_labels],
+    )
+
+
+def disturbance_tf_mimo(observer: ObserverName, wo: float) -> ct.TransferFunction:
+    """F -> F^ for the three channels as a diagonal 3 x 3 ``TransferFunction``."""
+    g = disturbance_tf(observer, wo)
+    num = [[g.num[0][0] if i == j else np.array([0.0]) for j in range(3)] for i in range(3)]
+    den = [[g.den[0][0] if i == j else np.array([1.0]) for j in range(3)] for i in range(3)]
+    import control as ct
+
+    return ct.tf(
+        num,
+        den,
+        name=f"{observer}_mimo",
+        inputs=[f"F_{c}" for c in CHANNELS],
+        outputs=[f"F_hat_{c}" for c in CHANNELS],
+    )
+
+
+def measurement_tf(
+    observer: ObserverName, wo: float, params: RobotParams | None = None, channel: Channel = "x"
+) -> ct.TransferFunction:
+    """Measured signal -> F^ (the path measurement noise takes), N per m (TESO) or N per m/s."""
+    d = derive(observer)
+    return sympy_to_tf(
+        d.measurement_tf_wo,
+        _numeric_subs(wo, _M(params, channel)),
+        name=f"{observer}_noise",
+        inputs=f"y_{channel}",
+        outputs=f"F_hat_{channel}",
+    )
+
+
+def position_noise_tf(
+    observer: ObserverName, wo: float, params: RobotParams | None = None, channel: Channel = "x"
+) -> ct.TransferFunction:
+    """Position noise -> F^ in N per m, velocity formed as s q where the observer uses q'."""
+    d = derive(observer)
+    return sympy_to_tf(
+        d.position_noise_tf_wo,
+        _numeric_subs(wo, _M(params, channel)),
+        name=f"{observer}_pos_noise",
+        inputs=f"n_{channel}",
+        outputs=f"F_hat_{channel}",
+    )
