@@ -27,9 +27,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Literal, get_args
+from typing import TYPE_CHECKING, Literal, get_args
 
-import control as ct
 import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
@@ -37,6 +36,9 @@ from numpy.typing import ArrayLike, NDArray
 from omr_freq.errors import ParameterError, check_choice, check_positive
 from omr_freq.models.robot import input_matrix
 from omr_freq.params import CHANNELS, Channel, RobotParams
+
+if TYPE_CHECKING:
+    import control as ct
 
 __all__ = [
     "FILTER_METHODS",
@@ -187,6 +189,8 @@ class Sensors:
 
     def continuous_filter(self) -> ct.StateSpace:
         """The differentiator H(s) = s wf^2 / (s^2 + 2 zeta wf s + wf^2) (input q_m, output v)."""
+        import control as ct  # lazily: the time domain starts without python-control
+
         wf, z = self.cutoff_rad_s, self.damping
         return ct.ss(
             [[0.0, 1.0], [-(wf**2), -2.0 * z * wf]],
@@ -225,6 +229,8 @@ class Sensors:
 
     def discrete_filter(self, Ts: float) -> ct.StateSpace:
         """The discretized differentiator as a python-control ``StateSpace`` with ``dt = Ts``."""
+        import control as ct
+
         Ad, Bd, Cd, Dd = self.filter_matrices(Ts)
         return ct.ss(Ad, Bd[:, None], Cd[None, :], [[Dd]], dt=Ts, name="differentiator")
 

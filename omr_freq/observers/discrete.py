@@ -36,7 +36,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cache, cached_property
-from typing import Literal, get_args
+from typing import Literal
 
 import control as ct
 import numpy as np
@@ -46,7 +46,8 @@ import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
 from omr_freq.analysis.frequency import bandwidth_3db, phase_deg
-from omr_freq.errors import ParameterError, SymbolicError, check_choice, check_positive
+from omr_freq.errors import ParameterError, SymbolicError, check_choice
+from omr_freq.observers.designs import DESIGNS, FORMS, METHODS, Design, Form, Method, check_Ts
 from omr_freq.params import CHANNELS, OBSERVERS, Channel, ObserverName, RobotParams, check_wo
 from omr_freq.symbolic.derivation import SYMBOLS, derive, observer_spec
 from omr_freq.symbolic.lti import disturbance_tf, observer_ss
@@ -78,15 +79,6 @@ __all__ = [
 F64 = NDArray[np.float64]
 C128 = NDArray[np.complex128]
 
-Method = Literal["zoh", "euler", "tustin"]
-Form = Literal["current", "predictive"]
-Design = Literal["zoh", "euler", "tustin", "current", "predictive"]
-#: Discretizations of the continuous realization.
-METHODS: tuple[Method, ...] = get_args(Method)
-#: Forms of the direct discrete design.
-FORMS: tuple[Form, ...] = get_args(Form)
-#: Every discrete observer this module builds.
-DESIGNS: tuple[Design, ...] = (*METHODS, *FORMS)
 
 #: F^ is meant to equal F: the nominal DC gain that bandwidth is measured against.
 _NOMINAL_GAIN = 1.0
@@ -96,11 +88,6 @@ _Ts = sp.Symbol("T_s", positive=True)
 _beta = sp.Symbol("beta", positive=True)  # exp(-wo Ts), the target pole
 _z = sp.Symbol("z")
 _t = sp.Symbol("t", nonnegative=True)
-
-
-def check_Ts(Ts: object) -> float:
-    """Validate a sample time ``Ts`` in s (positive and finite) and return it as a float."""
-    return check_positive("Ts", Ts, "s")
 
 
 def _check_observer(observer: object) -> ObserverName:

@@ -8,7 +8,6 @@ from numpy.typing import NDArray
 
 from omr_freq import layout as L
 from omr_freq.models.block_kernels import ACT_SIZE, obs_stride
-from omr_freq.observers.discrete import check_pd_on, discrete_observer, estimate_maps
 from omr_freq.sim.loop_kernels import SAMP_SIZE
 from omr_freq.sim.pack import (
     Packed,
@@ -24,7 +23,6 @@ from omr_freq.sim.pack import (
 )
 from omr_freq.sim.spec import Loop
 from omr_freq.symbolic.derivation import derive
-from omr_freq.symbolic.lti import observer_ss
 
 __all__ = ["pack_loop", "pack_sampled"]
 
@@ -34,6 +32,8 @@ Array = NDArray[np.float64]
 def _initial_discrete_state(loop: Loop, parts: tuple, y0: Array) -> Array:
     """Each channel's discrete observer state at sample 0 (its estimates, as the continuous
     observer's, from the first measurement)."""
+    from omr_freq.symbolic.lti import observer_ss  # python-control only for a sampled loop
+
     obs = loop.observer
     s = loop.sampling
     est = obs.initial_estimates()
@@ -63,6 +63,8 @@ def _bank_block(loop: Loop, parts: tuple) -> tuple[Array, int]:
     """The discrete observers in the observer block's layout, and their order; with the PD on
     the estimates, TESO's q^ and q'^ as affine maps of its state and y[k]
     (:func:`omr_freq.discrete.estimate_maps`)."""
+    from omr_freq.observers.discrete import estimate_maps
+
     rd = int(np.asarray(parts[0].sys.A).shape[0])
     out = []
     for j, part in enumerate(parts):
@@ -81,6 +83,8 @@ def _bank_block(loop: Loop, parts: tuple) -> tuple[Array, int]:
 
 def pack_sampled(loop: Loop) -> Packed:
     """The sampled-data loop as kernel arrays, with its noise and initial discrete states."""
+    from omr_freq.observers.discrete import check_pd_on, discrete_observer
+
     s = loop.sampling
     obs = loop.observer
     check_pd_on(loop.pd_on, obs.name, s.design)

@@ -20,7 +20,7 @@ from omr_freq.controllers.pd import LPD, NPD
 from omr_freq.errors import ParameterError, check_choice, check_positive
 from omr_freq.models.actuation import Actuators, Sensors, WheelFriction
 from omr_freq.observers.continuous import Observer
-from omr_freq.observers.discrete import DESIGNS, Design, check_Ts
+from omr_freq.observers.designs import DESIGNS, Design, check_Ts
 from omr_freq.params import CHANNELS, PlantModel, RobotParams
 
 __all__ = ["BACKENDS", "Loop", "Sampling", "SolveOptions"]
