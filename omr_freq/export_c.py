@@ -39,6 +39,7 @@ from omr_freq.errors import ParameterError, check_choice
 from omr_freq.io import atomic_path, check_writable
 from omr_freq.observers.discrete import FORMS, DiscreteObserver, check_Ts, discrete_observer
 from omr_freq.params import CHANNELS, OBSERVERS, Channel, RobotParams, check_wo
+from omr_freq.symbolic.derivation import measures_position
 
 __all__ = ["C_DESIGNS", "CHeader", "c_header", "check_prefix", "write_c_header"]
 
@@ -138,7 +139,7 @@ def _header_comment(
 ) -> str:
     y_text = (
         "the position q (m, or rad for theta)"
-        if obs.observer == "teso"
+        if measures_position(obs.observer)
         else ("the velocity q' (m/s, or rad/s for theta)")
     )
     unit = "N m" if channel == "theta" else "N"

@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 from omr_freq.analysis.frequency import FrequencyComparison, WoSweep
 from omr_freq.errors import ParameterError
 from omr_freq.io import atomic_path, check_writable
+from omr_freq.symbolic.derivation import measures_position
 
 __all__ = [
     "COLORS",
@@ -135,7 +136,7 @@ def noise_gain(cmp: FrequencyComparison, axes: Sequence[Axes] | None = None) -> 
         fig, axs = _axes(axes, 2, (8.0, 3.4))
     ax_y, ax_q = axs
     for name, r in cmp.observers.items():
-        unit = "N/m, q" if name == "teso" else "N s/m, q'"
+        unit = "N/m, q" if measures_position(name) else "N s/m, q'"
         ax_y.plot(
             r.omega,
             20 * np.log10(r.noise_magnitude),

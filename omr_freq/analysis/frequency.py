@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from omr_freq.errors import ParameterError, check_positive
 from omr_freq.params import OBSERVERS, Channel, ObserverName, RobotParams, check_wo
+from omr_freq.symbolic.derivation import measures_position
 from omr_freq.symbolic.lti import disturbance_tf, measurement_tf, position_noise_tf
 
 __all__ = [
@@ -285,7 +286,7 @@ def analyse(
         step=step_metrics(g, horizon=30.0 / wo),
         noise_magnitude=magnitude(noise, w),
         noise_hf_gain=float(magnitude(noise, [100 * wo])[0]),
-        noise_unit="N/m" if observer == "teso" else "N s/m",
+        noise_unit="N/m" if measures_position(observer) else "N s/m",
         position_noise_magnitude=magnitude(pos_noise, w),
     )
 

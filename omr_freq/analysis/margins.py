@@ -40,6 +40,7 @@ from omr_freq.models.actuation import Actuators, Sensors, check_delay_samples
 from omr_freq.models.robot import coriolis_matrix
 from omr_freq.observers.discrete import DESIGNS, Design, check_Ts, freqresp_z
 from omr_freq.params import CHANNELS, OBSERVERS, Channel, ObserverName, RobotParams, check_wo
+from omr_freq.symbolic.derivation import measures_position
 from omr_freq.symbolic.lti import observer_matrices
 
 if TYPE_CHECKING:
@@ -107,7 +108,7 @@ def _continuous_break(
     eye = np.eye(n)
     q, v, Z = eye[0], eye[1], eye[2 : 2 + no]
     v_m = v if filt is None else filt[2][0] @ eye[2 + no :] + filt[3][0, 0] * q
-    y = q if observer == "teso" else v_m
+    y = q if measures_position(observer) else v_m
     # tau = -M (kp q + kd v_m) + C_o z + D_y y + D_tau tau, solved for tau.
     tau = (-M * (kp * q + kd * v_m) + Co[0] @ Z + Do[0, 0] * y) / (1.0 - Do[0, 1])
     A = np.zeros((n, n))

@@ -59,6 +59,7 @@ from omr_freq.sim.result import SimulationResult
 from omr_freq.sim.solver import solve
 from omr_freq.sim.spec import Loop, Sampling, SolveOptions
 from omr_freq.sim.wrappers import as_observer
+from omr_freq.symbolic.derivation import measures_position
 
 __all__ = [
     "PD_SOURCES",
@@ -248,7 +249,7 @@ def _channel_loop_matrix(
         Af, Bf, Cf, Df = filt
         Xf = eye[if_ : if_ + 2]
         v_m = Cf @ Xf + Df * q
-    y = q if part.observer == "teso" else v_m
+    y = q if measures_position(part.observer) else v_m
     if est is None:
         q_pd, v_pd = q, v_m
     else:

@@ -30,6 +30,7 @@ __all__ = [
     "RobotDynamics",
     "derive",
     "derive_robot_dynamics",
+    "measures_position",
     "observer_spec",
     "to_latex",
     "to_typst",
@@ -181,6 +182,11 @@ def observer_spec(name: str) -> ObserverSpec:
         lambda: (wo, wo),
         "q'",
     )
+
+
+def measures_position(name: str) -> bool:
+    """Whether observer ``name`` is driven by the position q (TESO) rather than the velocity q'."""
+    return observer_spec(name).measured_label == "q"
 
 
 @dataclass(frozen=True)
