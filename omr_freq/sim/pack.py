@@ -110,20 +110,26 @@ def reference_table(reference: object, edges: Array, nc: int) -> Array:
             tab[k, :, 0] = np.asarray(reference(a, tp)[0], dtype=float)
             tab[k, :, 1] = np.asarray(reference(tp, tp)[1], dtype=float)
             tab[k, :, 2] = a
+    names = ("qd", "qd_dot", "qd_ddot")
+    checks = []  # (t, name, reference's value, table's value) at three points per segment
     for k in range(nseg):
         a, b = edges[k], edges[k + 1]
         tp = 0.5 * (a + b)
         for t in (a, tp, b):
-            want = [np.asarray(v, dtype=float) for v in reference(t, tp)]
+            want = reference(t, tp)
             got = table_values(tab[k], t)
-            for name, g, v in zip(("qd", "qd_dot", "qd_ddot"), got, want, strict=True):
-                if not np.allclose(g, v, rtol=1e-12, atol=1e-12):
-                    raise ParameterError(
-                        f"the compiled loop cannot represent `reference` "
-                        f"{type(reference).__name__}: {name} at t = {t:g} s is {v.tolist()}, "
-                        f"its per-piece affine/sinusoidal table gives {g.tolist()}; use "
-                        "backend='scipy' for this reference (continuous loops)"
-                    )
+            for n, v, g in zip(names, want, got, strict=True):
+                checks.append((t, n, np.broadcast_to(np.asarray(v, dtype=float), g.shape), g))
+    want = np.array([c[2] for c in checks]).reshape(len(checks), -1)
+    got = np.array([c[3] for c in checks]).reshape(len(checks), -1)
+    ok = np.abs(got - want) <= 1e-12 + 1e-12 * np.abs(want)  # np.allclose's rule, all at once
+    if not ok.all():
+        t, name, v, g = checks[int(np.argmin(ok.all(axis=1)))]
+        raise ParameterError(
+            f"the compiled loop cannot represent `reference` {type(reference).__name__}: {name} "
+            f"at t = {t:g} s is {v.tolist()}, its per-piece affine/sinusoidal table gives "
+            f"{g.tolist()}; use backend='scipy' for this reference (continuous loops)"
+        )
     return tab
 
 
