@@ -436,7 +436,7 @@ def campaign_boxplots(
         ax.set_ylabel(_INDEX_LABELS.get(m, m))
         ax.tick_params(axis="x", labelsize=7)
         ax.grid(True, axis="y", alpha=0.3)
-    fig.suptitle(f"{result.campaign.scenario.name}: {result.runs} randomized plants", fontsize=9)
+    fig.suptitle(f"{result.campaign.name}: {result.runs} randomized plants", fontsize=9)
     return fig
 
 

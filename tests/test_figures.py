@@ -133,6 +133,19 @@ def test_campaign_boxplots():
     assert 0.0 <= win_fraction(r, "iae_xy") <= 1.0
 
 
+def test_campaign_boxplots_of_a_loop_campaign():
+    """A campaign of user-built loops (no scenario) is drawn and titled by its loops' label."""
+    from dataclasses import replace
+
+    from omr_freq.campaigns import montecarlo
+    from omr_freq.studies.ren2020.scenarios import scenario
+
+    loop = montecarlo.scenario_loop(replace(scenario("circle"), duration=1.0), "seso", "npd")
+    c = montecarlo.Campaign(loops={("seso", "npd"): loop.replace(label="my robot")}, q_dot0=0.01)
+    fig = figures.campaign_boxplots(montecarlo.run(c, 3, seed=0, executor="serial"))
+    assert fig.get_suptitle().startswith("my robot: 3 randomized"), fig.get_suptitle()
+
+
 def test_sensitivity_sweeps_figure():
     from omr_freq.studies.ren2020 import sensitivity
 
