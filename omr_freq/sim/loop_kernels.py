@@ -122,7 +122,7 @@ def loop_body(t, x, k, ix, P, dx, aux, want, nc, r):
         aux[A_TAUO * nc] = aux[A_TAU * nc]
     plant_total_force(plant, ix[H_COUPLED], ix[H_FRIC], P, op, nc, x, aux, A_D * nc, aux, A_F * nc)
     for j in range(nc):
-        acc = (aux[A_TAUP * nc + j] - aux[A_F * nc + j]) / plant_mass(plant, P, op, j)
+        acc = plant_accel(plant, P, op, j, aux[A_TAUP * nc + j], aux[A_F * nc + j])
         dx[j] = x[nc + j]
         dx[nc + j] = acc
         aux[A_ACC * nc + j] = acc
@@ -147,7 +147,7 @@ def held_rhs(t, x, k, ix, P, dx, aux, uh):
         aux[A_TAUP * nc] = uh[0]
     plant_total_force(plant, ix[H_COUPLED], ix[H_FRIC], P, op, nc, x, aux, A_D * nc, aux, A_F * nc)
     for j in range(nc):
-        acc = (aux[A_TAUP * nc + j] - aux[A_F * nc + j]) / plant_mass(plant, P, op, j)
+        acc = plant_accel(plant, P, op, j, aux[A_TAUP * nc + j], aux[A_F * nc + j])
         dx[j] = x[nc + j]
         dx[nc + j] = acc
         aux[A_ACC * nc + j] = acc
