@@ -17,19 +17,93 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from omr_freq import __version__
 from omr_freq.errors import OmrFreqError
 from omr_freq.params import OBSERVERS, check_wo
 
 __all__ = ["build_parser", "main"]
+
+#: The controllers' names on the command line.
+_CONTROLLERS = ("lpd", "npd")
 
 
 class _UsageError(Exception):
     """argparse's own complaints, turned into exit code 2 without printing usage twice."""
 
 
+class _Exit(Exception):
+    """``--help`` or ``--version`` done: :func:`main` returns ``status`` (no ``SystemExit``)."""
+
+    def __init__(self, status: int) -> None:
+        self.status = status
+        super().__init__(status)
+
+
+#: The namespace attribute mapping each value-taking option given (its ``dest``) to the flag typed.
+_GIVEN = "_given_options"
+
+
+class _StoreOnce(argparse._StoreAction):
+    """``store`` that refuses a second value: ``--observer teso --observer seso`` used to keep
+    the last one silently. Records what was given (:func:`_given`)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[no-untyped-def]
+        given = vars(namespace).setdefault(_GIVEN, {})
+        if option_string is not None and self.dest in given:
+            before = getattr(namespace, self.dest)
+            raise argparse.ArgumentError(
+                self,
+                f"given more than once ({str(before)!r}, then {str(values)!r}); it takes one "
+                "value: give it once",
+            )
+        given[self.dest] = option_string or self.dest
+        setattr(namespace, self.dest, values)
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(*args, **kwargs)
+        self.register("action", None, _StoreOnce)
+        self.register("action", "store", _StoreOnce)
+
     def error(self, message: str) -> None:  # type: ignore[override]
         raise _UsageError(message)
+
+    def exit(self, status: int = 0, message: str | None = None) -> None:  # type: ignore[override]
+        if message:
+            self._print_message(message, sys.stderr)
+        raise _Exit(status)
+
+
+def _given(args: argparse.Namespace, dest: str) -> bool:
+    """Whether the value-taking option ``dest`` was given on the command line."""
+    return dest in getattr(args, _GIVEN, {})
+
+
+def _canonical(text: str, choices: Sequence[str]) -> str:
+    """The choice ``text`` names whatever its case (``SESO`` -> ``seso``); ``text`` itself when
+    it names none, so the error shows what was typed."""
+    folded = {c.casefold(): c for c in choices}
+    return folded.get(text.casefold(), text)
+
+
+def _name(choices: Sequence[str]):  # type: ignore[no-untyped-def]
+    """An argparse ``type`` accepting ``choices`` in any case (the value kept is canonical)."""
+
+    def convert(text: str) -> str:
+        return _canonical(text, choices)
+
+    return convert
+
+
+def _warn(message: str) -> None:
+    """An option that cannot affect the run: say so on stderr, and go on."""
+    print(f"omr-freq: warning: {message}", file=sys.stderr)
+
+
+def _note(message: str) -> None:
+    """Something the options implied (an implicit switch): one line on stderr."""
+    print(f"omr-freq: note: {message}", file=sys.stderr)
 
 
 def _wo(text: str) -> float:
@@ -54,13 +128,15 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     )
     sm.add_argument(
         "--observer",
+        type=_name(OBSERVERS),
         choices=OBSERVERS,
         default=None,
         help="observer (default: the scenario's, SESO)",
     )
     sm.add_argument(
         "--controller",
-        choices=("lpd", "npd"),
+        type=_name(_CONTROLLERS),
+        choices=_CONTROLLERS,
         default=None,
         help="controller (default: the scenario's)",
     )
@@ -110,7 +186,12 @@ def _add_realism(parser: argparse.ArgumentParser, allow_help: str) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``omr-freq``."""
-    p = _Parser(prog="omr-freq", description="Observers of the SESO paper, computed and checked.")
+    p = _Parser(
+        prog="omr-freq",
+        description="Observers of the SESO paper, computed and checked. Observer, controller and "
+        "scenario names are case-insensitive; a value-taking option is given at most once.",
+    )
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     c = sub.add_parser("claims", help="evaluate the paper's claims ledger")
@@ -118,7 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--wo", type=_wo, default=5.0, help="observer bandwidth in rad/s (default 5)")
 
     t = sub.add_parser("tf", help="print an observer's derived transfer functions")
-    t.add_argument("observer", choices=OBSERVERS)
+    t.add_argument("observer", type=_name(OBSERVERS), choices=OBSERVERS)
     t.add_argument(
         "--wo",
         type=_wo,
@@ -150,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--jobs",
         type=int,
         default=None,
-        help="worker processes (default: the local cores, at most 2; 1 = serial)",
+        help="worker processes (default: the machine's cores, os.cpu_count(); 1 = serial)",
     )
     mc.add_argument(
         "--uncertainty",
@@ -211,6 +292,7 @@ def _cmd_tf(args: argparse.Namespace) -> int:
 
     from omr_freq.symbolic.derivation import SYMBOLS, derive, to_latex
 
+    _say_tf(args)
     if args.pid:
         return _cmd_tf_pid(args)
     d = derive(args.observer)
@@ -236,6 +318,17 @@ def _cmd_tf(args: argparse.Namespace) -> int:
         for k, v in exprs.items():
             print(f"{k}: {v}")
     return 0
+
+
+def _say_tf(args: argparse.Namespace) -> None:
+    """On stderr: the ``tf`` options that cannot affect what is printed, and why."""
+    pid_only = [f"`--{d}`" for d in ("kp", "kd", "channel", "robot") if _given(args, d)]
+    if pid_only and not args.pid:
+        _warn(f"{', '.join(pid_only)}: no effect without `--pid` (the PID's numbers); ignored")
+    elif pid_only and args.wo is None:
+        _warn(f"{', '.join(pid_only)}: no effect without `--wo` (--pid prints symbols); ignored")
+    if args.pid and args.latex:
+        _warn("`--latex` has no effect with `--pid` (plain text or --json); ignored")
 
 
 def _cmd_bode(args: argparse.Namespace) -> int:
@@ -298,16 +391,67 @@ def _real_config(args: argparse.Namespace, robot: bool) -> object:
     return cfg
 
 
-def _run_real(args: argparse.Namespace, robot: bool) -> object:
-    """The sampled-data run the ``simulate`` options describe."""
+def _say_realism(args: argparse.Namespace, robot: bool, cfg: object | None) -> None:
+    """On stderr: the "robot as built" options that cannot affect the run (a warning each) and
+    the implicit switch to the sampled-data loop (one note; none with ``--ts``)."""
+    if not robot:
+        for dest, what in (("friction", "wheel friction"), ("saturation", "voltage limit")):
+            if getattr(args, dest) is not None:
+                _warn(
+                    f"`--{dest}` has no effect on {args.scenario!r}: a single-channel scenario "
+                    f"has no wheels, so no {what} is applied"
+                )
+    if cfg is None:
+        if args.allow_unstable:
+            _warn(
+                "`--allow-unstable` has no effect: it concerns the sampled-data loop, and no "
+                "option of the robot as built asks for it (the continuous loop runs)"
+            )
+        return
+    if args.ts is None and not getattr(args, "quiet", False):
+        flags = ["--realistic"] if args.realistic else []
+        flags += [f"--{k.replace('_', '-')}" for k in _REAL_FLAGS if getattr(args, k) is not None]
+        verb = "switches" if len(flags) == 1 else "switch"
+        _note(
+            f"{', '.join(flags)} {verb} to the sampled-data loop: Ts = {cfg.Ts:g} s, "  # type: ignore[attr-defined]
+            f"{cfg.design} observer design, zero-order hold on u (`--ts` sets the sample time)"  # type: ignore[attr-defined]
+        )
+
+
+def _noisy(cfg: object) -> bool:
+    """Whether a :class:`RealConfig` draws sensor noise (from its seed)."""
+    s = cfg.sensors  # type: ignore[attr-defined]
+    return any((s.sigma_xy_mm, s.sigma_theta_mrad, s.sigma_v_mm_s, s.sigma_omega_mrad_s))
+
+
+def _say_simulate(args: argparse.Namespace, sc: object, cfg: object | None) -> None:
+    """On stderr: the ``simulate`` options that cannot affect this run, and why."""
+    from omr_freq.studies.ren2020.scenarios import SCENARIO_NAMES, scenario
+
+    _say_realism(args, sc.model == "robot", cfg)  # type: ignore[attr-defined]
+    if _given(args, "seed") and not sc.seeded and not (cfg is not None and _noisy(cfg)):  # type: ignore[attr-defined]
+        seeded = ", ".join(repr(n) for n in SCENARIO_NAMES if scenario(n).seeded)
+        noise = " and this run draws no sensor noise" if cfg is not None else ""
+        _warn(
+            f"`--seed` {args.seed} has no effect: the {args.scenario!r} scenario has no random "
+            f"disturbance (the seeded ones: {seeded}){noise}; it is ignored"
+        )
+    if cfg is not None and _given(args, "backend"):
+        _warn(
+            f"`--backend` {args.backend} has no effect: the sampled-data loop runs on its own "
+            "compiled stepper; it is ignored"
+        )
+
+
+def _run_real(args: argparse.Namespace, cfg: object) -> object:
+    """The sampled-data run the ``simulate`` options describe (``cfg``: :func:`_real_config`)."""
     from dataclasses import replace
 
     from omr_freq.errors import UnstableLoopError
     from omr_freq.studies.ren2020.sensitivity import run_config
 
-    cfg = _real_config(args, robot)
     if args.seed is not None:
-        cfg = replace(cfg, seed=args.seed)
+        cfg = replace(cfg, seed=args.seed)  # type: ignore[type-var]
     try:
         return run_config(
             args.scenario, args.observer, args.controller, cfg, allow_unstable=args.allow_unstable
@@ -324,6 +468,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from omr_freq.errors import check_choice
     from omr_freq.studies.ren2020.scenarios import SCENARIO_NAMES, run_scenario, scenario
 
+    args.scenario = _canonical(args.scenario, SCENARIO_NAMES)
     check_choice("scenario", args.scenario, SCENARIO_NAMES)
     if args.plot is not None:
         from omr_freq.figures import FIGURE_SUFFIXES
@@ -333,8 +478,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     sc = scenario(args.scenario)
     robot = sc.model == "robot"
     sampled = _sampled_asked(args)
+    cfg = _real_config(args, robot) if sampled else None  # checked before anything is said
+    _say_simulate(args, sc, cfg)
     if sampled:
-        res = _run_real(args, robot)
+        res = _run_real(args, cfg)
         m = res.tracking_indices()
         if not robot:
             m |= res.estimation_indices(sc.channel)
@@ -374,7 +521,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         from omr_freq import figures
 
         fig = figures.tracking_errors([res]) if robot else figures.disturbance_estimates([res])
-        figures.save(fig, args.plot, "--plot")
+        print(f"wrote {figures.save(fig, args.plot, '--plot')}", file=sys.stderr)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -398,6 +545,7 @@ def _check_montecarlo(args: argparse.Namespace) -> None:
     from omr_freq.io import check_writable
     from omr_freq.studies.ren2020.scenarios import SCENARIO_NAMES
 
+    args.scenario = _canonical(args.scenario, SCENARIO_NAMES)
     check_choice("scenario", args.scenario, SCENARIO_NAMES)
     if args.runs <= 0:
         raise ParameterError(f"`--runs` must be a positive integer, got {args.runs}")
@@ -428,9 +576,9 @@ def _montecarlo_campaign(args: argparse.Namespace) -> object:
     from omr_freq.studies.ren2020.robustness import campaign_for
     from omr_freq.studies.ren2020.scenarios import scenario
 
-    config = None
-    if _sampled_asked(args):
-        config = _real_config(args, scenario(args.scenario).model == "robot")
+    robot = scenario(args.scenario).model == "robot"
+    config = _real_config(args, robot) if _sampled_asked(args) else None
+    _say_realism(args, robot, config)
     campaign = campaign_for(args.scenario, args.uncertainty, config)
     return replace(campaign, allow_unstable=True) if args.allow_unstable else campaign
 
@@ -657,7 +805,11 @@ def _add_loop_commands(sub: argparse._SubParsersAction) -> None:
 
     m = sub.add_parser("margins", help="loop margins per observer and channel (S, T, delay)")
     m.add_argument(
-        "--observer", default="all", choices=(*OBSERVERS, "all"), help="observer (default all)"
+        "--observer",
+        default="all",
+        type=_name((*OBSERVERS, "all")),
+        choices=(*OBSERVERS, "all"),
+        help="observer (default all)",
     )
     m.add_argument("--wo", type=_wo, default=5.0, help="observer bandwidth in rad/s (default 5)")
     _gain_args(m, "(the tracking scenarios')")
@@ -697,7 +849,7 @@ def _add_loop_commands(sub: argparse._SubParsersAction) -> None:
     )
 
     tn = sub.add_parser("tune", help="the largest wo that meets margin and noise constraints")
-    tn.add_argument("--observer", required=True, choices=OBSERVERS)
+    tn.add_argument("--observer", required=True, type=_name(OBSERVERS), choices=OBSERVERS)
     tn.add_argument(
         "--noise-mm",
         type=float,
@@ -851,6 +1003,11 @@ def _cmd_margins(args: argparse.Namespace) -> int:
         check_Ts(args.ts)
     elif args.delay_samples:
         raise ParameterError("`--delay-samples` needs the sampled loop: give `--ts`")
+    elif _given(args, "design"):
+        _warn(
+            f"`--design` {args.design} has no effect without `--ts` (the continuous loop has no "
+            "discrete observer); ignored"
+        )
     if args.plot is not None:
         from omr_freq.figures import FIGURE_SUFFIXES
         from omr_freq.io import check_writable
@@ -873,6 +1030,8 @@ def _cmd_margins(args: argparse.Namespace) -> int:
         delay_samples=args.delay_samples,
         sensors=sensors,
     )
+    if args.plot is not None and not any(m.stable for m in ms):
+        _warn(f"`--plot`: no figure written to {args.plot}: every loop is unstable (no margins)")
     if args.plot is not None and any(m.stable for m in ms):
         import matplotlib
 
@@ -880,7 +1039,7 @@ def _cmd_margins(args: argparse.Namespace) -> int:
         from omr_freq.figures import save
         from omr_freq.figures_loop import sensitivity_figure
 
-        save(sensitivity_figure(ms), args.plot, "--plot")
+        print(f"wrote {save(sensitivity_figure(ms), args.plot, '--plot')}", file=sys.stderr)
     if args.json:
         settings = {
             "wo": args.wo,
@@ -926,7 +1085,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         from omr_freq.figures import save
         from omr_freq.figures_loop import tradeoff_figure
 
-        save(tradeoff_figure([r.tradeoff], [r], cons), args.plot, "--plot")
+        fig = tradeoff_figure([r.tradeoff], [r], cons)
+        print(f"wrote {save(fig, args.plot, '--plot')}", file=sys.stderr)
     d = r.to_dict()
     if args.json:
         print(json.dumps(d, indent=2))
@@ -955,6 +1115,7 @@ def _cmd_export_c(args: argparse.Namespace) -> int:
     from omr_freq.export_c import write_c_header
     from omr_freq.io import check_writable
 
+    args.observer = _canonical(args.observer, OBSERVERS)
     check_writable(args.out, "--out", (".h",))
     h = write_c_header(
         args.out,
@@ -1012,6 +1173,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code
     except BrokenPipeError:
         return _closed_pipe()
+    except _Exit as exc:  # --help, --version
+        sys.stdout.flush()
+        return exc.status
     except _UsageError as exc:
         print(f"omr-freq: error: {exc}", file=sys.stderr)
         return 2

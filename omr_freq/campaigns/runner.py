@@ -156,14 +156,14 @@ def _new_pool(workers: int) -> ProcessPoolExecutor:
 
 
 def default_executor() -> ProcessPoolExecutor:
-    """The shared process pool (2 workers, or the local core count if smaller), made once and
-    made again if it broke."""
+    """The shared process pool (one worker per core, ``os.cpu_count()``), made once and made
+    again if it broke."""
     with _POOL_LOCK:
         pool = _POOL.get("pool")
         if pool is None or _is_broken(pool):
             if pool is None:
                 atexit.register(_shutdown_pool)
-            _POOL["pool"] = _new_pool(max(1, min(2, os.cpu_count() or 1)))
+            _POOL["pool"] = _new_pool(max(1, os.cpu_count() or 1))
         return _POOL["pool"]
 
 
