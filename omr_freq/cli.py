@@ -765,8 +765,11 @@ def _robot_file(path: Path | None) -> object:
 
 
 def _gain_args(p: argparse.ArgumentParser, what: str) -> None:
-    from omr_freq.analysis.margins import KD_TRACKING, KP_TRACKING
+    # analysis.margins' KP_TRACKING, KD_TRACKING, without importing python-control to build the
+    # parser (``omr-freq --version`` and ``--help`` start in a fraction of a second).
+    from omr_freq.controllers.pd import LPD_EXPERIMENT
 
+    KP_TRACKING, KD_TRACKING = LPD_EXPERIMENT.Kp, LPD_EXPERIMENT.Kd
     p.add_argument(
         "--kp",
         type=float,
@@ -801,7 +804,7 @@ def _add_tf_pid(t: argparse.ArgumentParser) -> None:
 
 def _add_loop_commands(sub: argparse._SubParsersAction) -> None:
     """The ``margins``, ``tune`` and ``export-c`` subcommands."""
-    from omr_freq.observers.discrete import DESIGNS
+    from omr_freq.observers.designs import DESIGNS
 
     m = sub.add_parser("margins", help="loop margins per observer and channel (S, T, delay)")
     m.add_argument(

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 import pkgutil
 import tomllib
 from pathlib import Path
@@ -36,6 +37,29 @@ def test_version(capsys: pytest.CaptureFixture) -> None:
     assert out.strip() == f"omr-freq {omr_freq.__version__}", out
     pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
     assert omr_freq.__version__ == pyproject["project"]["version"], "version out of step"
+
+
+def test_version_starts_without_python_control() -> None:
+    """Building the parser (``--version``, ``--help``) imports neither python-control nor
+    matplotlib: a fresh interpreter answers ``--version`` in well under a second."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from omr_freq.cli import main; assert main(['--version']) == 0; "
+        "print(sorted(m for m in ('control', 'matplotlib') if m in sys.modules))"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        check=False,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.splitlines()[-1] == "[]", out.stdout
 
 
 def test_help_returns_0(capsys: pytest.CaptureFixture) -> None:
