@@ -157,17 +157,19 @@ def test_flags_and_single_use_stay_accepted() -> None:
         assert parser.parse_args(["tf", "seso", "--wo", "5"]).wo == 5.0
 
 
-def test_no_option_is_repeatable_by_design() -> None:
-    """Every option of every command stores one value or is an on/off flag: none appends or
-    counts, so the once-only rule covers them all (one documented as repeatable would need
-    ``action="append"``, which the rule leaves alone)."""
-    import argparse
+def test_repeatable_options_stay_repeatable() -> None:
+    """The once-only rule is the ``store`` action's: an option made repeatable on purpose
+    (``append``, ``count``) on the same parser class keeps collecting."""
+    from omr_freq.cli import _Parser, _UsageError
 
-    parser = build_parser()
-    sub = next(a for a in parser._actions if a.dest == "command")
-    for name, p in sub.choices.items():
-        for a in p._actions:
-            assert not isinstance(a, argparse._AppendAction | argparse._CountAction), (name, a)
+    p = _Parser(prog="t")
+    p.add_argument("--one")
+    p.add_argument("--many", action="append")
+    p.add_argument("-v", action="count", default=0)
+    args = p.parse_args(["--many", "a", "--many", "b", "-v", "-v", "--one", "x"])
+    assert (args.many, args.v, args.one) == (["a", "b"], 2, "x")
+    with pytest.raises(_UsageError, match="argument --one: given more than once"):
+        p.parse_args(["--one", "x", "--one", "y"])
 
 
 # --- 4. options that cannot affect the run ----------------------------------------------------
