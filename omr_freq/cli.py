@@ -804,6 +804,12 @@ def _add_tf_pid(t: argparse.ArgumentParser) -> None:
 
 def _add_loop_commands(sub: argparse._SubParsersAction) -> None:
     """The ``margins``, ``tune`` and ``export-c`` subcommands."""
+    _add_margins_command(sub)
+    _add_tune_command(sub)
+    _add_export_c_command(sub)
+
+
+def _add_margins_command(sub: argparse._SubParsersAction) -> None:
     from omr_freq.observers.designs import DESIGNS
 
     m = sub.add_parser("margins", help="loop margins per observer and channel (S, T, delay)")
@@ -851,6 +857,8 @@ def _add_loop_commands(sub: argparse._SubParsersAction) -> None:
         "--plot", type=Path, default=None, help="write |S| and |T| per channel (.png, .svg or .pdf)"
     )
 
+
+def _add_tune_command(sub: argparse._SubParsersAction) -> None:
     tn = sub.add_parser("tune", help="the largest wo that meets margin and noise constraints")
     tn.add_argument("--observer", required=True, type=_name(OBSERVERS), choices=OBSERVERS)
     tn.add_argument(
@@ -887,6 +895,8 @@ def _add_loop_commands(sub: argparse._SubParsersAction) -> None:
         help="write the trade-off behind the choice (.png, .svg or .pdf)",
     )
 
+
+def _add_export_c_command(sub: argparse._SubParsersAction) -> None:
     ec = sub.add_parser("export-c", help="write a discrete observer as a C99 header")
     ec.add_argument("observer", help="teso, reso or seso")
     ec.add_argument("--wo", type=_wo, required=True, help="observer bandwidth in rad/s")
