@@ -290,7 +290,7 @@ def _cmd_claims(args: argparse.Namespace) -> int:
 def _cmd_tf(args: argparse.Namespace) -> int:
     import sympy as sp
 
-    from omr_freq.symbolic.derivation import SYMBOLS, derive, to_latex
+    from omr_freq.symbolic.derivation import SYMBOLS, derive, monic_form, to_latex
 
     _say_tf(args)
     if args.pid:
@@ -305,10 +305,19 @@ def _cmd_tf(args: argparse.Namespace) -> int:
     }
     if args.wo is not None:
         wo = sp.nsimplify(args.wo)  # exact, so 5 prints as 125/(s + 5)**3
-        exprs = {k: sp.factor(v.subs(SYMBOLS["wo"], wo)) for k, v in exprs.items()}
+        var = {"char_poly": SYMBOLS["lambda"]}
+        exprs = {
+            k: monic_form(v.subs(SYMBOLS["wo"], wo), var.get(k, SYMBOLS["s"]))
+            for k, v in exprs.items()
+        }
+        # 2.5 rather than 5/2: the numbers as the user typed them
+        exprs = {
+            k: v.xreplace({a: sp.Float(a) for a in v.atoms(sp.Rational) if not a.is_integer})
+            for k, v in exprs.items()
+        }
     if args.json:
         out = {"observer": args.observer, "wo": args.wo}
-        out |= {k: str(v) for k, v in exprs.items()}
+        out |= {k: sp.sstr(v, full_prec=False) for k, v in exprs.items()}
         out["disturbance_tf_latex"] = to_latex(exprs["disturbance_tf"])
         print(json.dumps(out, indent=2))
     elif args.latex:
@@ -316,7 +325,7 @@ def _cmd_tf(args: argparse.Namespace) -> int:
             print(f"% {k}\n{to_latex(v)}")
     else:
         for k, v in exprs.items():
-            print(f"{k}: {v}")
+            print(f"{k}: {sp.sstr(v, full_prec=False)}")
     return 0
 
 

@@ -334,3 +334,28 @@ def test_the_type_check_sees_a_rebound_name(monkeypatch: pytest.MonkeyPatch) -> 
     """The check above would catch the trap: a submodule bound over a public function."""
     monkeypatch.setattr(omr_freq, "simulate", importlib.import_module("omr_freq.sim"))
     assert _misbound() == ["simulate: module"]
+
+
+@pytest.mark.parametrize(("observer", "wo"), [("teso", 2.5), ("reso", 0.3), ("seso", 2.5)])
+def test_tf_at_a_given_wo_is_gain_over_monic_factors(observer, wo, capsys) -> None:
+    """`tf NAME --wo W` prints each function as gain x monic factors, the numbers as typed
+    (`2.5/(s + 2.5)`, not `5/(2*s + 5)`), and what it prints equals the derivation at that wo."""
+    import sympy as sp
+
+    from omr_freq.symbolic.derivation import SYMBOLS, derive
+
+    assert main(["tf", observer, "--wo", str(wo), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    d = derive(observer)
+    s, lam, M = SYMBOLS["s"], SYMBOLS["lambda"], SYMBOLS["M"]
+    for key, exact in (("disturbance_tf", d.disturbance_tf_wo), ("char_poly", d.char_poly_wo),
+                       ("measurement_tf", d.measurement_tf_wo)):  # fmt: skip
+        text = out[key].replace("lambda", "lam")  # a Python keyword: sympify cannot read it
+        printed = sp.sympify(text, locals={"s": s, "lam": lam, "M": M})
+        want = exact.subs(SYMBOLS["wo"], sp.nsimplify(wo))
+        assert sp.simplify(sp.nsimplify(printed) - want) == 0, f"{key}: {out[key]}"
+        den = sp.fraction(sp.together(printed))[1]
+        var = lam if key == "char_poly" else s
+        if den.has(var):
+            assert float(sp.Poly(den, var).LC()) == 1.0, f"{key}: denominator not monic: {out[key]}"
+    assert f"(s + {wo:g})" in out["disturbance_tf"], out["disturbance_tf"]

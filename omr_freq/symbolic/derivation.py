@@ -31,6 +31,7 @@ __all__ = [
     "derive",
     "derive_robot_dynamics",
     "measures_position",
+    "monic_form",
     "observer_spec",
     "to_latex",
     "to_typst",
@@ -182,6 +183,26 @@ def observer_spec(name: str) -> ObserverSpec:
         lambda: (wo, wo),
         "q'",
     )
+
+
+def _monic_factors(p: sp.Expr, var: sp.Symbol) -> tuple[sp.Expr, list[sp.Expr]]:
+    """p = c * prod(f_i**m_i) with every f_i monic in ``var``: (c, [f_i**m_i])."""
+    c, factors = sp.factor_list(sp.Poly(p, var))
+    coef, parts = c, []
+    for f, m in factors:
+        lc = f.LC()
+        coef *= lc**m
+        parts.append(sp.Pow(sp.expand(f.as_expr() / lc), m))
+    return coef, parts
+
+
+def monic_form(expr: sp.Expr, var: sp.Symbol) -> sp.Expr:
+    """``expr``, rational in ``var``, as gain x monic factors over monic factors
+    (``5/(2*s + 5)`` becomes ``(5/2)/(s + 5/2)``); equal to ``expr``."""
+    num, den = sp.fraction(sp.cancel(sp.together(expr)))
+    cn, pn = _monic_factors(num, var) if num.has(var) else (num, [])
+    cd, pd = _monic_factors(den, var) if den.has(var) else (den, [])
+    return sp.Mul(cn / cd, *pn) / sp.Mul(*pd)
 
 
 def measures_position(name: str) -> bool:
