@@ -1202,8 +1202,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"omr-freq: error: {exc}", file=sys.stderr)
         return 2
     except (OmrFreqError, OSError) as exc:
-        print(f"omr-freq: error: {exc}", file=sys.stderr)
+        print(f"omr-freq: error: {_as_typed(str(exc), argv)}", file=sys.stderr)
         return 2
+
+
+#: The library's parameter names and the flags that set them, for messages in the user's words.
+_FLAGS_OF = {
+    "sigma_xy_mm": ("--noise-mm",), "noise_mm": ("--noise-mm",), "cutoff_rad_s": ("--cutoff",),
+    "coulomb_n": ("--friction",), "delay_samples": ("--delay", "--delay-samples"),
+    "Ts": ("--ts",), "u_limit_v": ("--saturation",), "rel_m": ("--mismatch",),
+    "rel_Iv": ("--mismatch",), "rel_p1": ("--mismatch",),
+}  # fmt: skip
+
+
+def _as_typed(message: str, argv: Sequence[str] | None) -> str:
+    """``message`` with each library parameter name (`sigma_xy_mm`) replaced by the flag the
+    user typed for it (`--noise-mm`)."""
+    typed = {a.split("=", 1)[0] for a in (sys.argv[1:] if argv is None else argv)}
+    for name, flags in _FLAGS_OF.items():
+        flag = next((f for f in flags if f in typed), None)
+        if flag is not None:
+            message = message.replace(f"`{name}`", f"`{flag}`")
+    return message
 
 
 if __name__ == "__main__":  # pragma: no cover

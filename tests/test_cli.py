@@ -194,10 +194,10 @@ def test_simulate_realistic(capsys):
 @pytest.mark.parametrize(
     ("argv", "match"),
     [
-        (["simulate", "circle", "--ts", "-1"], "`Ts`"),
-        (["simulate", "circle", "--delay", "-2"], "`delay_samples`"),
+        (["simulate", "circle", "--ts", "-1"], "`--ts`"),
+        (["simulate", "circle", "--delay", "-2"], "`--delay`"),
         (["simulate", "circle", "--design", "foo"], "invalid choice: 'foo'"),
-        (["simulate", "circle", "--noise-mm", "-1"], "`sigma_xy_mm`"),
+        (["simulate", "circle", "--noise-mm", "-1"], "`--noise-mm`"),
     ],
 )
 def test_simulate_realistic_bad_input(argv, match, capsys):
@@ -211,13 +211,13 @@ def test_simulate_realistic_bad_input(argv, match, capsys):
 
 def test_simulate_unstable_sampled_loop_is_refused(capsys):
     """`simulate circle --ts 10` used to print IAEtheta = 5500 rad s: now exit 2 with a message
-    naming `Ts` (and the flag), wo, the spectral radius and the largest stable Ts."""
+    naming the flag `--ts`, wo, the spectral radius and the largest stable Ts."""
     assert main(["simulate", "circle", "--ts", "10"]) == 2
     captured = capsys.readouterr()
     assert captured.out == "", "no numbers for a refused run"
     err = captured.err
-    for part in ("`Ts` = 10 s", "--ts", "`wo` = 5 rad/s", "spectral radius",
-                 "largest stable `Ts` is 1.87 s", "--allow-unstable"):  # fmt: skip
+    for part in ("`--ts` = 10 s", "`wo` = 5 rad/s", "spectral radius",
+                 "largest stable `--ts` is 1.87 s", "--allow-unstable"):  # fmt: skip
         assert part in err, f"{part!r} missing from: {err}"
     assert "Traceback" not in err
 

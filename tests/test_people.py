@@ -359,3 +359,20 @@ def test_tf_at_a_given_wo_is_gain_over_monic_factors(observer, wo, capsys) -> No
         if den.has(var):
             assert float(sp.Poly(den, var).LC()) == 1.0, f"{key}: denominator not monic: {out[key]}"
     assert f"(s + {wo:g})" in out["disturbance_tf"], out["disturbance_tf"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag", "name"),
+    [
+        (["simulate", "circle", "--noise-mm", "-1"], "--noise-mm", "sigma_xy_mm"),
+        (["simulate", "circle", "--cutoff=-3"], "--cutoff", "cutoff_rad_s"),
+        (["simulate", "circle", "--delay", "-2"], "--delay", "delay_samples"),
+        (["margins", "--ts", "0.01", "--delay-samples", "-1"], "--delay-samples", "delay_samples"),
+        (["tune", "--observer", "seso", "--noise-mm", "-1"], "--noise-mm", "noise_mm"),
+    ],
+)
+def test_errors_name_the_flag_typed(argv, flag, name, capsys) -> None:
+    """A bad value is reported under the flag the user typed, not the library's parameter."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"`{flag}`" in err and f"`{name}`" not in err, err
