@@ -10,11 +10,12 @@ ends the program quietly, as Unix tools do: no message, exit status 141 (128 + S
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 from omr_freq import __version__
@@ -197,6 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("claims", help="evaluate the paper's claims ledger")
     c.add_argument("--json", action="store_true", help="print the ledger as JSON")
     c.add_argument("--wo", type=_wo, default=5.0, help="observer bandwidth in rad/s (default 5)")
+    c.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
 
     t = sub.add_parser("tf", help="print an observer's derived transfer functions")
     t.add_argument("observer", type=_name(OBSERVERS), choices=OBSERVERS)
@@ -274,10 +276,32 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _cmd_claims(args: argparse.Namespace) -> int:
-    from omr_freq.studies.ren2020.claims import evaluate_claims
+@contextlib.contextmanager
+def _claim_progress(total: int, show: bool) -> Iterator[Callable[[str], None]]:
+    """A tqdm bar on stderr over the ledger (the time-domain claims simulate for about half a
+    minute), naming the claim being evaluated; a no-op when not shown."""
+    if not show:
+        yield lambda claim_id: None
+        return
+    from tqdm import tqdm
 
-    claims = evaluate_claims(args.wo)
+    bar = tqdm(total=total, desc="claims", unit="claim", file=sys.stderr, leave=False)
+
+    def step(claim_id: str) -> None:
+        bar.update(0 if bar.postfix is None else 1)  # the previous claim is done
+        bar.set_postfix_str(claim_id)
+
+    try:
+        yield step
+    finally:
+        bar.close()
+
+
+def _cmd_claims(args: argparse.Namespace) -> int:
+    from omr_freq.studies.ren2020.claims import CLAIM_IDS, evaluate_claims
+
+    with _claim_progress(len(CLAIM_IDS), show=sys.stderr.isatty() and not args.quiet) as step:
+        claims = evaluate_claims(args.wo, progress=step)
     if args.json:
         print(json.dumps({"claims": [c.to_dict() for c in claims]}, indent=2))
         return 0

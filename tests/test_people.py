@@ -376,3 +376,25 @@ def test_errors_name_the_flag_typed(argv, flag, name, capsys) -> None:
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert f"`{flag}`" in err and f"`{name}`" not in err, err
+
+
+def test_claims_progress_bar_only_on_a_terminal(monkeypatch, capsys) -> None:
+    """`claims` shows a progress bar naming each claim on a terminal, none otherwise or with
+    --quiet (the frequency-domain part here: the bar's logic is the same)."""
+    from omr_freq import cli
+    from omr_freq.studies.ren2020 import claims
+
+    seen = []
+    monkeypatch.setattr(claims, "CLAIM_IDS", claims.CLAIM_IDS[:3])
+    real = claims.evaluate_claims
+
+    def few(wo, progress=None):
+        return real(wo, time_domain=False, progress=lambda c: (seen.append(c), progress(c)))
+
+    monkeypatch.setattr(claims, "evaluate_claims", few)
+    monkeypatch.setattr(cli.sys.stderr, "isatty", lambda: True, raising=False)
+    assert main(["claims", "--json"]) == 0
+    err = capsys.readouterr().err
+    assert "claims" in err and seen[-1] in err, err
+    assert main(["claims", "--json", "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
