@@ -300,6 +300,11 @@ def _claim_progress(total: int, show: bool) -> Iterator[Callable[[str], None]]:
 def _cmd_claims(args: argparse.Namespace) -> int:
     from omr_freq.studies.ren2020.claims import CLAIM_IDS, evaluate_claims
 
+    if args.wo != 5.0:
+        _note(
+            f"`--wo {args.wo:g}` applies to the frequency-domain claims; the time-domain, noise, "
+            "loop and realistic-robot claims run the paper's scenarios at wo = 5 rad/s"
+        )
     with _claim_progress(len(CLAIM_IDS), show=sys.stderr.isatty() and not args.quiet) as step:
         claims = evaluate_claims(args.wo, progress=step)
     if args.json:

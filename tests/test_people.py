@@ -398,3 +398,17 @@ def test_claims_progress_bar_only_on_a_terminal(monkeypatch, capsys) -> None:
     assert "claims" in err and seen[-1] in err, err
     assert main(["claims", "--json", "--quiet"]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_claims_wo_says_what_it_applies_to(monkeypatch, capsys) -> None:
+    """`claims --wo 10` says on stderr that wo reaches the frequency-domain claims only."""
+    from omr_freq.studies.ren2020 import claims
+
+    real = claims.evaluate_claims
+    monkeypatch.setattr(claims, "evaluate_claims", lambda wo, progress=None: real(wo, False))
+    assert main(["claims", "--wo", "10", "--json"]) == 0
+    cap = capsys.readouterr()
+    assert "`--wo 10` applies to the frequency-domain claims" in cap.err, cap.err
+    assert json.loads(cap.out)["claims"], "the ledger is still printed"
+    assert main(["claims", "--json"]) == 0
+    assert "applies to" not in capsys.readouterr().err
