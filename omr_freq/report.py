@@ -336,7 +336,7 @@ def _derivations() -> str:
             for xh, eq in zip(sp_.estimates, sp_.equations, strict=True)
         )
         parts.append(f"""
-=== {sp_.title} ({sp_.source}), driven by {_s(sp_.measured_label)} <sec-derivation-{name}>
+== {sp_.title} ({sp_.source}), driven by {_s(sp_.measured_label)} <sec-derivation-{name}>
 Observer as printed (estimates hat, errors tilde):
 $ {eqs} $
 Error dynamics $dot(tilde(x)) = A tilde(x) + E dot(F)$ derived from them:
@@ -1278,7 +1278,7 @@ and once with the bandwidth gains. All gain matrices are diagonal, so each chann
 system with inertia $M = M_j$.
 {_derivations()}
 
-=== How the three relate <sec-relate>
+== How the three relate <sec-relate>
 For every observer the derivation gives $hat(F)/T = Q(s)$ and $hat(F)/Y = -M s^k Q(s)$, with $k$ the
 number of integrations from force to the measured signal, so each observer computes
 $ hat(F) = Q(s) (tau - M s^k y), quad Q_"TESO" = (omega_o/(s + omega_o))^3, quad

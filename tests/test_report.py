@@ -266,6 +266,19 @@ def test_report_contains_every_chapter(built):
     assert "control" in text and "commit" in text
 
 
+def test_headings_skip_no_level(built):
+    """No heading of level n + 2 directly under one of level n (typst numbers it 3.0.1), in the
+    source the report was compiled from and in the PDF's text."""
+    path, _, source = built
+    level = 0
+    for line in source.splitlines():
+        m = re.match(r"(=+) ", line)
+        if m:
+            assert len(m.group(1)) <= level + 1, f"heading skips a level: {line!r}"
+            level = len(m.group(1))
+    assert not re.search(r"\b\d+\.0\.\d+ [A-Z]", _text(path)), "a heading numbered x.0.y"
+
+
 def test_report_has_vector_figures(built):
     path, _, _ = built
     reader = PdfReader(path)
