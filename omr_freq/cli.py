@@ -274,12 +274,57 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _claims_config(args: argparse.Namespace, ids: Sequence[str]) -> dict[str, object]:
+    """``claims --json``'s ``"config"``: which wo each claim was evaluated at (``--wo`` reaches the
+    frequency-domain claims only; the others run the paper's scenarios, whose settings are
+    listed), and the toolkit's version."""
+    from dataclasses import asdict
+
+    from omr_freq import __version__
+    from omr_freq.studies.ren2020.claims import FREQUENCY_CLAIM_IDS
+    from omr_freq.studies.ren2020.scenarios import SCENARIOS
+
+    frequency = [i for i in ids if i in FREQUENCY_CLAIM_IDS]
+    scenarios = {
+        name: {
+            "wo": sc.wo,
+            "duration": sc.duration,
+            "lpd": asdict(sc.lpd),
+            "default_observer": sc.default_observer,
+            "default_controller": sc.default_controller,
+            "dt_output": sc.dt_output,
+        }
+        for name, sc in SCENARIOS.items()
+    }
+    return {
+        "command": "claims",
+        "wo": args.wo,
+        "wo_applies_to": frequency,
+        "time_domain_claims": [i for i in ids if i not in FREQUENCY_CLAIM_IDS],
+        "time_domain_wo": sorted({sc.wo for sc in SCENARIOS.values()}),
+        "time_domain_note": "the time-domain, noise, loop and realistic-robot claims run the "
+        "paper's scenarios at their own wo (and the settings each claim states in its "
+        "threshold), not at --wo",
+        "scenarios": scenarios,
+        "integrator": {  # the defaults of run_scenario and of run_config, which the claims use
+            "continuous": {"method": "DOP853", "rtol": 1e-9, "atol": 1e-10},
+            "sampled": {"method": "DOP853", "rtol": 1e-9, "atol": 1e-12},
+        },
+        "version": __version__,
+    }
+
+
 def _cmd_claims(args: argparse.Namespace) -> int:
     from omr_freq.studies.ren2020.claims import evaluate_claims
 
     claims = evaluate_claims(args.wo)
     if args.json:
-        print(json.dumps({"claims": [c.to_dict() for c in claims]}, indent=2))
+        from omr_freq.studies.ren2020.claim_units import claim_units
+
+        out = {"claims": [c.to_dict() for c in claims]}
+        out["units"] = claim_units(claims)  # type: ignore[assignment]
+        out["config"] = _claims_config(args, [c.id for c in claims])  # type: ignore[assignment]
+        print(json.dumps(out, indent=2))
         return 0
     width = max(len(c.id) for c in claims)
     for c in claims:
@@ -463,6 +508,53 @@ def _run_real(args: argparse.Namespace, cfg: object) -> object:
         ) from None  # fmt: skip
 
 
+def _realism(cfg: object) -> dict[str, object]:
+    """The "robot as built" settings of a :class:`RealConfig` by the flag that sets each (what
+    ``--ts``, ``--design``, ... would be given to repeat the run), and in full."""
+    from omr_freq.sim.result import json_ready
+
+    s, f, mm = cfg.sensors, cfg.friction, cfg.mismatch  # type: ignore[attr-defined]
+    coulomb = f.coulomb_n if isinstance(f.coulomb_n, int | float) else max(f.coulomb_n)
+    return {
+        "ts": cfg.Ts,  # type: ignore[attr-defined]
+        "design": cfg.design,  # type: ignore[attr-defined]
+        "delay": cfg.delay_samples,  # type: ignore[attr-defined]
+        "noise_mm": s.sigma_xy_mm,
+        "cutoff": s.cutoff_rad_s if s.velocity == "filtered" else None,
+        "friction": float(coulomb),
+        "saturation": cfg.u_limit_v or 0.0,  # type: ignore[attr-defined]
+        "mismatch": mm.rel_m,
+        "seed": cfg.seed,  # type: ignore[attr-defined]
+        "sensors": json_ready(s),
+        "wheel_friction": json_ready(f),
+        "model_mismatch": json_ready(mm),
+    }
+
+
+def _simulate_config(args: argparse.Namespace, sc: object, res: object, cfg: object | None) -> dict:
+    """``simulate --json``'s ``"config"``: the command, the scenario, the run's own record
+    (:attr:`SimulationResult.config`), the seed in effect and the realism settings."""
+    from dataclasses import replace
+
+    seed = None
+    if cfg is not None:
+        seed = args.seed if args.seed is not None else cfg.seed  # type: ignore[attr-defined]
+        cfg = replace(cfg, seed=seed)  # type: ignore[type-var]
+    elif sc.seeded:  # type: ignore[attr-defined]
+        seed = args.seed if args.seed is not None else sc.disturbance.seed  # type: ignore[attr-defined]
+    out: dict[str, object] = {"command": "simulate", "scenario": args.scenario}
+    out |= res.config  # type: ignore[attr-defined]
+    out |= {
+        "backend": args.backend if cfg is None else res.backend,  # type: ignore[attr-defined]
+        "seed": seed,
+        "sampled": cfg is not None,
+        "realistic": bool(args.realistic),
+        "allow_unstable": bool(args.allow_unstable),
+        "realism": None if cfg is None else _realism(cfg),
+    }
+    return out
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from omr_freq.analysis import metrics
     from omr_freq.errors import check_choice
@@ -506,6 +598,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "controller": res.controller.name,
         "metrics": {k: _json_number(float(m[k])) for k in keys if k in m},
     }
+    out["units"] = metrics.units_of(out["metrics"], sc.channel)  # type: ignore[arg-type]
+    out["config"] = _simulate_config(args, sc, res, cfg)
     if sampled:
         out["stable"] = bool(res.stable)
         out["sampled"] = {
@@ -536,7 +630,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                 "diverging loop"
             )
         for k, v in out["metrics"].items():
-            print(f"  {k:26s} {v}")
+            print(f"  {k:26s} {v} {out['units'][k]}")
     return 0
 
 
@@ -643,6 +737,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
 
 def _montecarlo(args: argparse.Namespace) -> int:
+    from omr_freq.analysis import metrics
     from omr_freq.io import atomic_path
     from omr_freq.studies.ren2020.robustness import summary_dict
 
@@ -660,6 +755,13 @@ def _montecarlo(args: argparse.Namespace) -> int:
                 for (o, c), e in errors.items()
             },
         }
+    channel = result.campaign.channels[0] if len(result.campaign.channels) == 1 else "x"
+    names = {k for stats in summary["pairs"].values() for k in stats}
+    units = metrics.units_of(sorted(names), channel)
+    if "accuracy" in summary:
+        units["max_q_error"] = "m (x, y), rad (theta)"
+    summary["units"] = units
+    summary["config"] = _montecarlo_config(args, result)
     if args.out is not None:
         with atomic_path(args.out, "--out") as tmp:
             if args.out.suffix.lower() == ".csv":
@@ -673,6 +775,47 @@ def _montecarlo(args: argparse.Namespace) -> int:
     else:
         _print_montecarlo(args, summary)
     return 0
+
+
+def _montecarlo_config(args: argparse.Namespace, result: object) -> dict[str, object]:
+    """``montecarlo --json``'s ``"config"``: the command's options that determine the numbers,
+    the campaign's draws and integrator, and the record of its base loop (robot, sampling)."""
+    from omr_freq import __version__
+    from omr_freq.sim.result import json_ready, loop_config
+
+    c = result.campaign  # type: ignore[attr-defined]
+    loops = dict(zip(c.pairs, c.pair_loops, strict=True))
+    base = loop_config(c.base)
+    for k in ("observer", "controller", "gains", "wo"):
+        base.pop(k)
+    cfg = _real_config(args, c.base.is_robot) if _sampled_asked(args) else None
+    return {
+        "command": "montecarlo",
+        "scenario": args.scenario,
+        "observers": list(c.observers),
+        "controllers": list(c.controllers),
+        "wo": {o: float(loops[(o, k)][0].observer.wo) for o, k in c.pairs},
+        "gains": {k: json_ready(loops[(o, k)][0].controller) for o, k in c.pairs},
+        "runs": args.runs,
+        "seed": args.seed,
+        "uncertainty": args.uncertainty,
+        "parameters": {k: json_ready(v) for k, v in c.parameters.items()},
+        "q0_spread": json_ready(c.q0),
+        "q_dot0_spread": json_ready(c.q_dot0),
+        "noise_redrawn": bool(c.noise),
+        "method": c.method,
+        "rtol": c.rtol,
+        "atol": c.atol,
+        "actuation": c.actuation,
+        "backend": "numba",
+        "sampled": bool(c.sampled),
+        "realistic": bool(args.realistic),
+        "allow_unstable": bool(args.allow_unstable),
+        "realism": None if cfg is None else _realism(cfg),
+        "accuracy_draws": args.accuracy,
+        "loop": base,
+        "version": __version__,
+    }
 
 
 def _print_montecarlo(args: argparse.Namespace, summary: dict) -> None:
@@ -1053,7 +1196,31 @@ def _cmd_margins(args: argparse.Namespace) -> int:
             "delay_samples": args.delay_samples,
             "velocity_cutoff_rad_s": args.cutoff,
         }
-        print(json.dumps({"margins": [m.to_dict() for m in ms], "settings": settings}, indent=2))
+        from dataclasses import asdict
+
+        from omr_freq import __version__
+        from omr_freq.analysis.metrics import units_of
+        from omr_freq.params import RobotParams
+
+        records = [m.to_dict() for m in ms]
+        numbers = [k for r in records for k in r if k not in ("observer", "channel", "stable")]
+        units = units_of(dict.fromkeys(numbers))
+        robot = _robot_file(args.robot) or RobotParams()
+        config = {
+            "command": "margins",
+            "observers": list(observers),
+            "channels": list(channels),
+            **settings,
+            "controller": "lpd",
+            "gains": {"Kp": args.kp, "Kd": args.kd},
+            "velocity": "filtered" if args.cutoff is not None else "measured",
+            "broken_at": "plant input",
+            "robot_source": str(args.robot) if args.robot is not None else "paper (Table 1)",
+            "robot": asdict(robot),  # type: ignore[call-overload]
+            "version": __version__,
+        }
+        out = {"margins": records, "settings": settings, "units": units, "config": config}
+        print(json.dumps(out, indent=2))
         return 0
     loop = (
         "continuous loop"

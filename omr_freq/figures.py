@@ -9,11 +9,13 @@ Each function takes a result object from :mod:`omr_freq.frequency`, draws on fre
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from omr_freq.analysis.frequency import FrequencyComparison, WoSweep
 from omr_freq.errors import ParameterError
@@ -24,6 +26,7 @@ __all__ = [
     "COLORS",
     "FIGURE_SUFFIXES",
     "LABELS",
+    "OverviewPlot",
     "bode_comparison",
     "campaign_boxplots",
     "control_voltages",
@@ -36,6 +39,7 @@ __all__ = [
     "phase_lag_reduction",
     "save",
     "sensitivity_sweeps",
+    "simulation_overview",
     "step_comparison",
     "tracking_errors",
     "ts_sweep",
@@ -508,8 +512,77 @@ def sensitivity_sweeps(sweeps: dict[str, object]) -> Figure:
     return fig
 
 
-def simulation_overview(result: object, channel: str | None = None) -> Figure:
-    """Tracking error, disturbance and estimate, gains and input of one run (four stacked axes).
+@dataclass(frozen=True)
+class OverviewPlot:
+    """What :func:`simulation_overview` drew, in the manner of python-control's ``ControlPlot``.
+
+    Attributes
+    ----------
+    figure
+        The Figure holding the axes.
+    axes
+        The four Axes, top to bottom: tracking error, disturbance and estimate, gains, input.
+    lines
+        The Line2D of each row (those of its twin axes included), one tuple per Axes.
+    twins
+        Per row, the twin Axes drawn on the right with the second unit (theta's rad or N m, the
+        derivative gain's 1/s), or None where the row has one unit.
+    """
+
+    figure: Figure
+    axes: tuple[Axes, ...]
+    lines: tuple[tuple[Line2D, ...], ...]
+    twins: tuple[Axes | None, ...] = ()
+
+    def savefig(self, path: str | Path, name: str = "path") -> Path:
+        """Write the figure (:func:`save`)."""
+        return save(self.figure, path, name)
+
+    def _repr_png_(self) -> bytes:
+        """Jupyter shows the plot as its figure."""
+        import io
+
+        buf = io.BytesIO()
+        self.figure.savefig(buf, format="png", dpi=100)
+        return buf.getvalue()
+
+
+_SYMBOLS = {"x": "x", "y": "y", "theta": r"\theta"}
+
+
+def _split_rows(
+    ax: Axes, groups: Sequence[tuple[str, Sequence[tuple[np.ndarray, np.ndarray, str, str, str]]]]
+) -> tuple[list[Line2D], Axes | None]:
+    """Draw each (ylabel, curves) group of one row on its own y axis: the first on ``ax``, a
+    second (another unit) on a twin axis at the right. A curve is (t, y, style, label, color)."""
+    groups = [g for g in groups if g[1]]
+    lines: list[Line2D] = []
+    twin = None
+    for k, (ylabel, curves) in enumerate(groups[:2]):
+        target = ax if k == 0 else ax.twinx()
+        if k == 1:
+            twin = target
+        for t, y, style, label, color in curves:
+            (line,) = target.plot(t, y, style, label=label, color=color, lw=1.2)
+            lines.append(line)
+        target.set_ylabel(ylabel)
+    if lines:
+        (twin or ax).legend(handles=lines, fontsize="small", ncols=3, loc="best")  # on top
+    return lines, twin
+
+
+def simulation_overview(
+    result: object,
+    channel: str | None = None,
+    *,
+    ax: Sequence[Axes] | None = None,
+    axes: Sequence[Axes] | None = None,
+    title: str | None = None,
+) -> OverviewPlot:
+    """Tracking error, disturbance and estimate, gains and input of one run (four stacked rows).
+
+    One unit per y axis: x and y (m, N) on the left, theta (rad, N m) on a twin axis at the
+    right; k_p (1/s^2) left and k_d (1/s) right; wheel voltages in V (robot) or tau (channel).
 
     Parameters
     ----------
@@ -517,39 +590,71 @@ def simulation_overview(result: object, channel: str | None = None) -> Figure:
         A :class:`~omr_freq.sim.result.SimulationResult`.
     channel
         One channel only (default: all of them).
+    ax, axes
+        Four Axes to draw into (either name, as python-control's plots take ``ax``); default a
+        new Figure. Nothing else is created but the twin axes of a row with two units.
+    title
+        Default: the run's label, observer and controller.
+
+    Returns
+    -------
+    OverviewPlot
+        ``.figure``, ``.axes``, ``.lines`` (and ``.twins``); ``.figure`` is what the earlier
+        Figure-returning version gave.
     """
+    if ax is not None and axes is not None:
+        raise ParameterError("give `ax` or `axes`, not both")
     r = result
+    given = ax if ax is not None else axes
+    fig, axs = _axes(given, 4, (7.0, 8.0))
     cols = range(len(r.channels)) if channel is None else [r.index(channel)]
-    fig = Figure(figsize=(7.0, 8.0), layout="constrained")
-    axes = fig.subplots(4, 1, sharex=True)
-    for j in cols:
-        c = r.channels[j]
-        axes[0].plot(r.t, r.e[:, j], label=f"e_{c}")
-        axes[1].plot(r.t, r.F[:, j], label=f"F_{c}")
-        axes[1].plot(r.t, r.F_hat[:, j], "--", label=f"F^_{c}")
-        axes[2].plot(r.t, r.Kp[:, j], label=f"kp_{c}")
-        axes[2].plot(r.t, r.Kd[:, j], ":", label=f"kd_{c}")
+    lin = [j for j in cols if r.channels[j] != "theta"]
+    rot = [j for j in cols if r.channels[j] == "theta"]
+
+    def sym(j: int) -> str:
+        return _SYMBOLS[r.channels[j]]
+
+    def names(js: Sequence[int], fmt: str) -> str:
+        return ", ".join(fmt.format(s=sym(j)) for j in js)
+
+    fhat, tau = r"$F_{s}$, $\hat F_{s}$", r"$\tau_{s}$"
+    e_row, f_row, tau_row = [], [], []
+    for js, (u_q, u_f) in ((lin, ("m", "N")), (rot, ("rad", "N m"))):
+        e_row.append((f"{names(js, '$e_{s}$')} ({u_q})", []))
+        f_row.append((f"{names(js, fhat)} ({u_f})", []))
+        tau_row.append((f"{names(js, tau)} ({u_f})", []))
+        for j in js:
+            s, color = sym(j), f"C{j}"
+            e_row[-1][1].append((r.t, r.e[:, j], "-", f"$e_{{{s}}}$", color))
+            f_row[-1][1].append((r.t, r.F[:, j], "-", f"$F_{{{s}}}$", color))
+            f_row[-1][1].append((r.t, r.F_hat[:, j], "--", rf"$\hat F_{{{s}}}$", color))
+            tau_row[-1][1].append((r.t, r.tau[:, j], "-", rf"$\tau_{{{s}}}$", color))
+    kp = [(r.t, r.Kp[:, j], "-", f"$k_{{p,{sym(j)}}}$", f"C{j}") for j in cols]
+    kd = [(r.t, r.Kd[:, j], ":", f"$k_{{d,{sym(j)}}}$", f"C{j}") for j in cols]
+    gain_row = [(r"$k_p$ (1/s$^2$)", kp), (r"$k_d$ (1/s)", kd)]
     if r.u is not None:
-        for i in range(3):
-            axes[3].plot(r.t, r.u[:, i], label=f"u_{i + 1}")
-        axes[3].set_ylabel("u [V]")
+        wheels = [(r.t, r.u[:, i], "-", f"$u_{i + 1}$", f"C{i}") for i in range(r.u.shape[1])]
+        input_row = [("wheel voltage $u_i$ (V)", wheels)]
     else:
-        for j in cols:
-            axes[3].plot(r.t, r.tau[:, j], label=f"tau_{r.channels[j]}")
-        axes[3].set_ylabel("tau")
-    axes[0].set_ylabel("e")
-    axes[1].set_ylabel("F, F^")
-    axes[2].set_ylabel("gains")
-    axes[3].set_xlabel("t [s]")
-    for ax in axes:
-        ax.legend(fontsize="small", ncols=3)
-        ax.grid(True, alpha=0.3)
-    obs, ctrl = r.observer, r.controller
-    fig.suptitle(
-        f"{r.label or 'simulation'}: {obs.name.upper() if obs else '?'} + "
-        f"{ctrl.name.upper() if ctrl else '?'}"
-    )
-    return fig
+        input_row = tau_row
+    rows = [e_row, f_row, gain_row, input_row]
+    lines, twins = [], []
+    for a, groups in zip(axs, rows, strict=True):
+        row_lines, twin = _split_rows(a, groups)
+        lines.append(tuple(row_lines))
+        twins.append(twin)
+        a.grid(True, alpha=0.3)
+    for a in axs[:-1]:
+        if a.get_shared_x_axes().joined(a, axs[-1]):
+            a.tick_params(labelbottom=False)
+    axs[-1].set_xlabel("Time $t$ (s)")
+    if title is None:
+        obs, ctrl = r.observer, r.controller
+        what = f"{obs.name.upper() if obs else '?'} + {ctrl.name.upper() if ctrl else '?'}"
+        kind = "sampled" if getattr(r, "is_sampled", False) else "continuous"
+        title = f"{r.label or 'simulation'}: {what} ({kind}, {getattr(r, 'backend', '?')})"
+    axs[0].set_title(title, fontsize=10)
+    return OverviewPlot(fig, tuple(axs), tuple(lines), tuple(twins))
 
 
 FIGURE_SUFFIXES = (".png", ".svg", ".pdf")

@@ -12,12 +12,13 @@ from omr_freq.cli import main
 def test_claims_json_contract(capsys):
     assert main(["claims", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert list(data) == ["claims"]
+    assert next(iter(data)) == "claims" and set(data) == {"claims", "units", "config"}  # issue 16
     keys = {"id", "source", "statement", "measured", "threshold", "verdict", "explanation"}
     keys |= {"summary", "paper_value", "our_value"}  # the front table's fields, added later
     for c in data["claims"]:
         assert set(c) == keys, f"claim {c.get('id')}: keys {sorted(c)}"
         assert all(isinstance(v, float) for v in c["measured"].values()), c["id"]
+        assert set(data["units"][c["id"]]) == set(c["measured"]), f"{c['id']}: a unit each"
     ids = {c["id"] for c in data["claims"]}
     assert {"fig5-phase-lag-reduction", "bandwidth-ordering"} <= ids
 
@@ -97,7 +98,7 @@ def test_out_is_directory(tmp_path, capsys):
 def test_simulate_json_contract(scenario, keys, capsys):
     assert main(["simulate", scenario, "--observer", "seso", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert set(data) == {"scenario", "observer", "controller", "metrics"}
+    assert set(data) == {"scenario", "observer", "controller", "metrics", "units", "config"}
     assert data["scenario"] == scenario and data["observer"] == "seso"
     assert keys <= set(data["metrics"]), f"{scenario}: metric keys {sorted(data['metrics'])}"
 

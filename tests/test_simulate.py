@@ -457,17 +457,16 @@ def test_voltage_limit() -> None:
 
 
 def test_result_is_read_only_and_plots() -> None:
-    """Arrays cannot be modified; plot() returns a Figure with four axes."""
+    """Arrays cannot be modified; plot() draws four rows (an OverviewPlot, .figure its Figure)."""
     r = run_scenario("peaking-posture", "teso", "lpd")
     with pytest.raises(ValueError, match="read-only"):
         r.q[0, 0] = 1.0
-    fig = r.plot()
-    axes = fig.get_axes()
-    assert len(axes) == 4, f"{len(axes)} axes"
-    assert len(axes[1].get_lines()) == 2, "F and F^ in the second axes"
-    assert r.u is None and axes[3].get_ylabel() == "tau", "a channel run plots tau"
-    fig_robot = run_scenario("circle", "seso", "npd").plot(channel="x")
-    assert len(fig_robot.get_axes()[3].get_lines()) == 3, "three wheel voltages"
+    p = r.plot()
+    assert len(p.axes) == 4 and all(a.get_figure() is p.figure for a in p.axes), p.axes
+    assert len(p.axes[1].get_lines()) == 2, "F and F^ in the second axes"
+    assert r.u is None and p.axes[3].get_ylabel() == r"$\tau_x$ (N)", "a channel run plots tau"
+    p_robot = run_scenario("circle", "seso", "npd").plot(channel="x")
+    assert len(p_robot.axes[3].get_lines()) == 3, "three wheel voltages"
 
 
 def test_scenarios_registered() -> None:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -32,6 +33,7 @@ if TYPE_CHECKING:
     from omr_freq.sim.result import SimulationResult
 
 __all__ = [
+    "UNITS",
     "CornerResponse",
     "corner_responses",
     "estimation_indices",
@@ -41,9 +43,68 @@ __all__ = [
     "rms",
     "settling_time",
     "tracking_indices",
+    "unit_of",
+    "units_of",
 ]
 
 Array = NDArray[np.float64]
+
+#: The unit of every metric the toolkit reports (SI; "1" for a pure number), the one table the
+#: CLI's ``"units"`` and the README read. An integral of an error over time has the error's unit
+#: times s; the estimation measures are those of an x or y channel (N): :func:`unit_of` gives
+#: N m for a theta channel.
+UNITS: Mapping[str, str] = MappingProxyType({
+    # tracking (tracking_indices, and the grid-free ones of omr_freq.sim.batch.metric_names)
+    "iae_xy": "m s",  # int (|e_x| + |e_y|) dt
+    "iae_theta": "rad s",
+    "mae_xy": "m",  # max(max |e_x|, max |e_y|)
+    "mae_theta": "rad",
+    "iae_x": "m s",
+    "iae_y": "m s",
+    "mae_x": "m",
+    "mae_y": "m",
+    "rms_x": "m",
+    "rms_y": "m",
+    "rms_theta": "rad",
+    "peak_voltage": "V",  # max |u_i| over the wheels
+    "saturation_fraction": "1",  # share of control intervals with a clipped wheel (largest)
+    "saturation_fraction_max": "1",
+    # disturbance estimation (estimation_indices; e_f = F^ - F)
+    "max_abs_estimation_error": "N",
+    "time_of_max": "s",
+    "settling_time": "s",
+    "rms_estimation_error": "N",
+    "band": "N",
+    "initial_estimation_error": "N",
+    # loop margins (omr_freq.analysis.margins.LoopMargins.to_dict)
+    "crossover_rad_s": "rad/s",
+    "phase_margin_deg": "deg",
+    "gain_margins_db": "dB",
+    "delay_margin_s": "s",
+    "disk_margin": "1",
+    "sensitivity_peak": "1",  # max |S|
+    "complementary_sensitivity_peak": "1",  # max |T|
+})  # fmt: skip
+
+#: The estimation measures whose unit is the channel's force unit (N, or N m for theta).
+_FORCE_LIKE = frozenset(
+    {"max_abs_estimation_error", "rms_estimation_error", "band", "initial_estimation_error"}
+)
+
+
+def unit_of(name: str, channel: Channel = "x") -> str:
+    """The unit of metric ``name`` (:data:`UNITS`); the estimation measures of a ``theta``
+    channel are in N m. Unknown names raise :class:`~omr_freq.errors.ParameterError`."""
+    if name not in UNITS:
+        raise ParameterError(f"no unit known for the metric {name!r}; add it to metrics.UNITS")
+    if channel == "theta" and name in _FORCE_LIKE:
+        return "N m"
+    return UNITS[name]
+
+
+def units_of(names: object, channel: Channel = "x") -> dict[str, str]:
+    """``{name: unit}`` for the metric names ``names`` (:func:`unit_of`)."""
+    return {str(n): unit_of(str(n), channel) for n in names}  # type: ignore[attr-defined]
 
 
 def _tx(t: ArrayLike, x: ArrayLike) -> tuple[Array, Array]:

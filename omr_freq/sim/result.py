@@ -7,7 +7,8 @@ the options that produced it, and converts to python-control's ``TimeResponseDat
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields, is_dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -18,11 +19,12 @@ from omr_freq.errors import ParameterError, check_choice
 if TYPE_CHECKING:
     import control as ct
     import pandas as pd
-    from matplotlib.figure import Figure
+    from matplotlib.axes import Axes
 
+    from omr_freq.figures import OverviewPlot
     from omr_freq.sim.spec import Loop, SolveOptions
 
-__all__ = ["PER_CHANNEL", "SimulationResult"]
+__all__ = ["PER_CHANNEL", "SimulationResult", "json_ready", "loop_config"]
 
 Array = NDArray[np.float64]
 
@@ -317,11 +319,98 @@ class SimulationResult:
             output_labels=names, state_labels=labels, title=repr(self),
         )  # fmt: skip
 
-    def plot(self, channel: str | None = None) -> Figure:
-        """Tracking error, disturbance and estimate, gains and input (a matplotlib Figure)."""
+    @property
+    def config(self) -> dict[str, Any]:
+        """What produced the run, JSON-ready (:func:`loop_config` of its loop and options), with
+        the ``backend`` and the toolkit's ``version``; ``{}`` for a result built without a loop."""
+        if self.loop is None:
+            return {}
+        from omr_freq import __version__
+
+        out = loop_config(self.loop, self.options)
+        return {"label": self.label, **out, "backend": self.backend, "version": __version__}
+
+    def plot(
+        self,
+        channel: str | None = None,
+        *,
+        ax: Sequence[Axes] | None = None,
+        axes: Sequence[Axes] | None = None,
+        title: str | None = None,
+    ) -> OverviewPlot:
+        """Tracking error, disturbance and estimate, gains and input, in python-control's manner.
+
+        Parameters
+        ----------
+        channel
+            One channel only (default: all of them).
+        ax, axes
+            Four matplotlib Axes to draw into (one of the two names); default a new Figure.
+        title
+            Default: what was run (label, observer and controller).
+
+        Returns
+        -------
+        omr_freq.figures.OverviewPlot
+            ``.figure``, ``.axes`` (the four Axes), ``.lines`` (the Line2D of each axes).
+        """
         from omr_freq.figures import simulation_overview
 
-        return simulation_overview(self, channel)
+        return simulation_overview(self, channel, ax=ax, axes=axes, title=title)
+
+
+def json_ready(v: Any) -> Any:
+    """JSON-ready: dataclasses as dicts, tuples as lists, numpy scalars as Python numbers."""
+    if is_dataclass(v) and not isinstance(v, type):
+        return {f.name: json_ready(getattr(v, f.name)) for f in fields(v)}
+    if isinstance(v, tuple | list | np.ndarray):
+        return [json_ready(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def loop_config(loop: Loop, options: SolveOptions | None = None) -> dict[str, Any]:
+    """Everything of ``loop`` (and ``options``) that determines a run's numbers, JSON-ready.
+
+    Keys: ``observer``, ``wo`` (rad/s), ``controller`` and its ``gains`` (LPD: ``Kp`` in 1/s^2,
+    ``Kd`` in 1/s; NPD: ``wc`` in rad/s and the shape parameters of Eq. 10), ``duration`` (s),
+    ``q0``, ``q_dot0``, ``actuation``, ``pd_on``, ``robot`` (the nominal model the observer and
+    controller use) and ``simulated_robot`` (the robot simulated; differs under mismatch),
+    ``friction``, ``saturation_v`` (V or None), ``delay_samples``; for a sampled loop
+    ``sampling`` (Ts in s, design, seed, sensors: noise in mm, mrad, velocity filter cut-off in
+    rad/s); with ``options`` the integrator's ``method``, ``rtol``, ``atol``, ``dt_output`` (s),
+    ``max_evaluations``, ``state_bound``.
+    """
+    obs, ctrl = loop.observer, loop.controller
+    sampled = loop.sampling is not None
+    out: dict[str, Any] = {
+        "observer": obs.name,
+        "wo": float(obs.wo),
+        "controller": ctrl.name,
+        "gains": json_ready(ctrl),
+        "channels": list(loop.channels),
+        "duration": float(loop.duration),
+        "q0": json_ready(loop.q0),
+        "q_dot0": json_ready(loop.q_dot0),
+        "actuation": loop.actuation,
+        "pd_on": loop.pd_on,
+        "robot": json_ready(obs.params),
+        "simulated_robot": json_ready(loop.true_plant),
+        "friction": json_ready(loop.friction),
+        "saturation_v": loop.actuators.u_limit_v,
+        "delay_samples": int(loop.actuators.delay_samples),
+        "observer_input": loop.actuators.observer_input,
+        "sampling": json_ready(loop.sampling) if sampled else None,
+    }
+    if options is not None:
+        out["method"] = options.method
+        out["rtol"] = float(options.rtol)
+        out["atol"] = options.atol_for(sampled)
+        out["dt_output"] = None if sampled else options.grid_step(loop.duration)
+        out["max_evaluations"] = int(options.max_evaluations)
+        out["state_bound"] = float(options.state_bound)
+    return out
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,14 @@ from omr_freq.studies.ren2020.claims_time import TIME_DOMAIN_CLAIM_IDS, TIME_DOM
 from omr_freq.symbolic.derivation import SYMBOLS, derive
 from omr_freq.symbolic.lti import disturbance_tf, error_ss
 
-__all__ = ["CLAIM_IDS", "VERDICTS", "Claim", "evaluate_claim", "evaluate_claims"]
+__all__ = [
+    "CLAIM_IDS",
+    "FREQUENCY_CLAIM_IDS",
+    "VERDICTS",
+    "Claim",
+    "evaluate_claim",
+    "evaluate_claims",
+]
 
 
 @cache
@@ -339,6 +346,9 @@ _FREQUENCY_CLAIMS: dict[str, FrequencyEvaluator] = {
     "remark1-lower-gains": _lower_gains,
 }
 
+#: The claims evaluated at the ``wo`` given to :func:`evaluate_claim` (the others run the paper's
+#: scenarios at their own wo).
+FREQUENCY_CLAIM_IDS: tuple[str, ...] = tuple(_FREQUENCY_CLAIMS)
 #: Every claim id the ledger knows, in ledger order: frequency domain, time domain, noise.
 CLAIM_IDS: tuple[str, ...] = tuple(_FREQUENCY_CLAIMS) + TIME_DOMAIN_CLAIM_IDS + NOISE_CLAIM_IDS
 _TIME_CLAIMS = dict(zip(TIME_DOMAIN_CLAIM_IDS, TIME_DOMAIN_CLAIMS, strict=True)) | dict(
