@@ -511,6 +511,21 @@ def solve_sampled(
     return replace(result, stability=stability)
 
 
+def _checked_parts(
+    mismatch: ModelMismatch | None, disturbance: AdditiveDisturbance | None
+) -> ModelMismatch:
+    """The mismatch (none: the nominal robot), after checking it and the disturbance's type."""
+    mismatch = ModelMismatch() if mismatch is None else mismatch
+    if not isinstance(mismatch, ModelMismatch):
+        raise ParameterError(f"`mismatch` must be a ModelMismatch, got {mismatch!r}")
+    if disturbance is not None and not isinstance(disturbance, AdditiveDisturbance):
+        raise ParameterError(
+            "`disturbance` must be an AdditiveDisturbance of signals d(t) (state-dependent "
+            f"disturbances: use `friction`), got {disturbance!r}"
+        )
+    return mismatch
+
+
 def simulate_sampled(
     observer: Observer | str,
     controller: Controller | str,
@@ -566,10 +581,9 @@ def simulate_sampled(
         Seed of the pre-sampled noise.
     algebraic
         Tustin's tau feedthrough: ``"solve"`` the loop, or ``"delay"`` it by one sample.
-    rtol, atol, max_steps
-        DOP853 tolerances of the plant between samples and its step budget per interval.
-    state_bound
-        Largest |state| accepted before the run is declared diverged.
+    rtol, atol, max_steps, state_bound
+        DOP853 tolerances of the plant between samples, its step budget per interval, and the
+        largest |state| accepted before the run is declared diverged.
     label
         Stored in the result.
     lpd_default
@@ -595,17 +609,9 @@ def simulate_sampled(
     """
     nominal = observer.params if isinstance(observer, Observer) else RobotParams()
     obs = as_observer(observer, CHANNELS, nominal)
-    ctrl = make_controller(
-        controller, **({} if lpd_default is None else {"lpd_default": lpd_default})
-    )
-    mismatch = ModelMismatch() if mismatch is None else mismatch
-    if not isinstance(mismatch, ModelMismatch):
-        raise ParameterError(f"`mismatch` must be a ModelMismatch, got {mismatch!r}")
-    if disturbance is not None and not isinstance(disturbance, AdditiveDisturbance):
-        raise ParameterError(
-            "`disturbance` must be an AdditiveDisturbance of signals d(t) (state-dependent "
-            f"disturbances: use `friction`), got {disturbance!r}"
-        )
+    kw = {} if lpd_default is None else {"lpd_default": lpd_default}
+    ctrl = make_controller(controller, **kw)
+    mismatch = _checked_parts(mismatch, disturbance)
     check_pd_on(pd_on, obs.name, design)
     loop = Loop(
         obs, ctrl, reference, duration, _vector("q0", q0, 3, "m, m, rad"),
