@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv test report lint bench clean
+.PHONY: venv test report notebooks lint bench clean
 
 venv: $(STAMP)
 
@@ -25,8 +25,13 @@ lint: $(STAMP)
 report: $(STAMP)
 	$(BIN)/omr-freq report --out reports/omr_freq_report.pdf
 
+# Every notebook executed headless, rendered to HTML with its figures (outputs are not committed).
+notebooks: $(STAMP)
+	$(BIN)/jupyter nbconvert --to html --execute --ExecutePreprocessor.timeout=900 \
+		--output-dir reports/notebooks notebooks/*.ipynb
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py
 
 clean:
-	rm -rf $(VENV) reports/*.pdf reports/*.json .pytest_cache
+	rm -rf $(VENV) reports/*.pdf reports/*.json reports/notebooks .pytest_cache
