@@ -16,6 +16,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
 from omr_freq.analysis.frequency import FrequencyComparison, WoSweep
 from omr_freq.errors import ParameterError
@@ -36,6 +37,7 @@ __all__ = [
     "equal_noise",
     "gain_curves",
     "noise_gain",
+    "paired_differences",
     "phase_lag_reduction",
     "save",
     "sensitivity_sweeps",
@@ -195,13 +197,31 @@ def _run_color(r: object) -> str | None:
     return COLORS.get(getattr(getattr(r, "observer", None), "name", ""), None)
 
 
+_REPEAT_STYLES = ("-", "--", ":", "-.")
+
+
+def _run_styles(results: Sequence[object]) -> list[dict[str, object]]:
+    """Colour and line style of each run: the colour is its observer's (:data:`COLORS`), the same
+    in every figure; a second (third) run of the same observer, say SESO+LPD after SESO+NPD, is
+    dashed (dotted) so that the two stay apart."""
+    seen: dict[str | None, int] = {}
+    out = []
+    for r in results:
+        color = _run_color(r)
+        k = seen.get(color, 0) if color is not None else 0
+        if color is not None:
+            seen[color] = k + 1
+        out.append({"color": color, "ls": _REPEAT_STYLES[k % len(_REPEAT_STYLES)]})
+    return out
+
+
 def xy_path(results: Sequence[object], ax: Axes | None = None) -> Figure:
     """Figs. 10/12 style: the robot's path in the plane against the reference."""
     fig, (ax,) = _axes(ax, 1, (5.0, 5.0))
     ref = results[0]
     ax.plot(ref.qd[:, 0], ref.qd[:, 1], color="k", lw=1.0, ls=":", label="reference")
-    for r in results:
-        ax.plot(r.q[:, 0], r.q[:, 1], lw=1.4, label=_run_label(r), color=_run_color(r))
+    for r, st in zip(results, _run_styles(results), strict=True):
+        ax.plot(r.q[:, 0], r.q[:, 1], lw=1.4, label=_run_label(r), **st)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -214,10 +234,11 @@ def tracking_errors(results: Sequence[object], axes: Sequence[Axes] | None = Non
     """Tracking error of every channel over time, one panel per channel."""
     channels = results[0].channels
     fig, axs = _axes(axes, len(channels), (6.4, 1.9 * len(channels) + 0.6))
+    styles = _run_styles(results)
     for k, ch in enumerate(channels):
         sym, unit, _ = _CH_UNITS[ch]
-        for r in results:
-            axs[k].plot(r.t, r.e[:, k], lw=1.2, label=_run_label(r), color=_run_color(r))
+        for r, st in zip(results, styles, strict=True):
+            axs[k].plot(r.t, r.e[:, k], lw=1.2, label=_run_label(r), **st)
         axs[k].set_ylabel(rf"$e_{{{sym}}}$ ({unit})")
         axs[k].grid(True, alpha=0.3)
     axs[0].legend(fontsize=8, ncol=2)
@@ -226,30 +247,77 @@ def tracking_errors(results: Sequence[object], axes: Sequence[Axes] | None = Non
 
 
 def disturbance_estimates(
-    results: Sequence[object], channel: int = 0, axes: Sequence[Axes] | None = None
+    results: Sequence[object],
+    channel: int = 0,
+    axes: Sequence[Axes] | None = None,
+    *,
+    inset: bool | None = None,
+    inset_ratio: float = 2.0,
 ) -> Figure:
-    """Figs. 6-9 style: true and estimated total disturbance of one channel, and the error."""
+    """Figs. 6-9 style: true and estimated total disturbance of one channel, and the error.
+
+    Where one run's initial peak hides the others (TESO's peaking in Figs. 6-7: its largest
+    estimation error more than ``inset_ratio`` times every other run's), the error panel gets an
+    inset (``ax_e.child_axes[0]``) at the scale of the other runs, over the whole time: the peaking
+    run's line leaves it, and the others' convergence, flattened at full scale, shows. ``inset``:
+    None decides so, True asks for the inset whenever there are two runs or more, False never.
+    """
     fig, (ax_f, ax_e) = _axes(axes, 2, (6.4, 4.8))
     r0 = results[0]
     ch = r0.channels[channel]
     sym, _, unit = _CH_UNITS[ch]
+    styles = _run_styles(results)
     ax_f.plot(r0.t, r0.F[:, channel], color="k", lw=1.0, label="true F")
-    for r in results:
-        ax_f.plot(r.t, r.F_hat[:, channel], lw=1.3, label=_run_label(r), color=_run_color(r))
-        ax_e.plot(
-            r.t,
-            r.F_hat[:, channel] - r.F[:, channel],
-            lw=1.3,
-            label=_run_label(r),
-            color=_run_color(r),
-        )
+    errors = [r.F_hat[:, channel] - r.F[:, channel] for r in results]
+    for r, e, st in zip(results, errors, styles, strict=True):
+        ax_f.plot(r.t, r.F_hat[:, channel], lw=1.3, label=_run_label(r), **st)
+        ax_e.plot(r.t, e, lw=1.3, label=_run_label(r), **st)
     ax_f.set_ylabel(rf"$f_{{{sym}}}$ and $\hat f_{{{sym}}}$ ({unit})")
     ax_e.set_ylabel(rf"$e_f = \hat f_{{{sym}}} - f_{{{sym}}}$ ({unit})")
     ax_e.set_xlabel("Time (s)")
     for ax in (ax_f, ax_e):
         ax.grid(True, alpha=0.3)
     ax_f.legend(fontsize=8, ncol=2)
+    if inset is not False and len(results) > 1:
+        _peak_inset(ax_e, results, errors, styles, inset_ratio, forced=inset is True)
     return fig
+
+
+def _peak_inset(
+    ax: Axes,
+    results: Sequence[object],
+    errors: Sequence[np.ndarray],
+    styles: Sequence[dict[str, object]],
+    ratio: float,
+    forced: bool,
+) -> None:
+    """The inset of :func:`disturbance_estimates`: every run again, y at the others' scale."""
+    peaks = [float(np.nanmax(np.abs(e))) for e in errors]
+    p = int(np.argmax(peaks))
+    others = [e for k, e in enumerate(errors) if k != p]
+    rest = max(peaks[k] for k in range(len(peaks)) if k != p)
+    if not np.isfinite(peaks[p]) or rest <= 0.0 or (not forced and peaks[p] <= ratio * rest):
+        return
+    lo = min(0.0, *(float(np.nanmin(e)) for e in others))
+    hi = max(0.0, *(float(np.nanmax(e)) for e in others))
+    pad = 0.12 * (hi - lo)
+    e_p = errors[p]
+    below = float(np.nanmin(e_p)) < lo  # a peak down leaves the bottom free, one up the top
+    box = [0.42, 0.06, 0.55, 0.4] if below else [0.42, 0.56, 0.55, 0.4]
+    ins = ax.inset_axes(box)
+    for r, e, st in zip(results, errors, styles, strict=True):
+        ins.plot(r.t, e, lw=1.0, **st)
+    lo, hi = lo - pad, hi + pad
+    # In time: up to half as long again as the peaking run takes to come back for good.
+    t = np.asarray(results[p].t)
+    out = np.flatnonzero((e_p < lo) | (e_p > hi))
+    t_end = float(t[-1]) if out.size == 0 else min(float(t[-1]), t[0] + 1.5 * (t[out[-1]] - t[0]))
+    ins.set_xlim(float(t[0]), t_end if t_end > t[0] else float(t[-1]))
+    ins.set_ylim(lo, hi)
+    ins.tick_params(labelsize=7)
+    ins.xaxis.set_major_locator(MaxNLocator(5))
+    ins.grid(True, alpha=0.3)
+    ins.set_title(f"zoom: the others' scale, {_run_label(results[p])} clipped", fontsize=7, pad=2)
 
 
 def control_voltages(result: object, ax: Axes | None = None, limit_v: float = 24.0) -> Figure:
@@ -441,6 +509,83 @@ def campaign_boxplots(
         ax.tick_params(axis="x", labelsize=7)
         ax.grid(True, axis="y", alpha=0.3)
     fig.suptitle(f"{result.campaign.name}: {result.runs} randomized plants", fontsize=9)
+    return fig
+
+
+Pair = tuple[str, str]
+
+
+def _pair_label(pair: Pair) -> str:
+    return "+".join(pair).upper()
+
+
+def paired_differences(
+    result: object,
+    metrics: Sequence[str] = ("iae_xy", "mae_xy", "iae_theta"),
+    comparisons: Sequence[tuple[Pair, Pair]] = ((("seso", "npd"), ("teso", "lpd")),),
+    axes: Sequence[Axes] | None = None,
+) -> Figure:
+    """Draw by draw: the difference of a metric between two pairs on the same perturbed plant.
+
+    For each comparison ``(a, b)`` (observer, controller pairs of the campaign) and each metric,
+    the draws' differences ``metric(a) - metric(b)`` sorted, against the share of draws: below
+    the zero line pair ``a`` did better on that robot. The title gives the fraction of draws with
+    a difference below zero (as :func:`~omr_freq.studies.ren2020.robustness.win_fraction`: a
+    failed run, NaN, counts as not below and is left out of the curve); the dotted vertical line
+    marks it. One row per comparison, one column per metric; ``axes`` in that order (row-major).
+    Box plots of the pairs (:func:`campaign_boxplots`) show each pair's spread over the draws,
+    not which pair won on each draw: these do.
+    """
+    n_rows, n_cols = len(comparisons), len(metrics)
+    if n_rows == 0 or n_cols == 0:
+        raise ParameterError("`metrics` and `comparisons` must each hold at least one entry")
+    if axes is None:
+        fig = Figure(figsize=(3.1 * n_cols + 0.6, 2.6 * n_rows + 0.5), layout="constrained")
+        axs = list(fig.subplots(n_rows, n_cols, squeeze=False).ravel())
+    else:
+        fig, axs = _axes(axes, n_rows * n_cols, (8.0, 5.2))
+    pairs = set(result.campaign.pairs)
+    for a, b in comparisons:
+        for pair in (a, b):
+            if tuple(pair) not in pairs:
+                raise ParameterError(
+                    f"pair {_pair_label(pair)} is not in the campaign "
+                    f"({', '.join(_pair_label(q) for q in result.campaign.pairs)})"
+                )
+    for row, (a, b) in enumerate(comparisons):
+        for col, m in enumerate(metrics):
+            ax = axs[row * n_cols + col]
+            d = result.metric(m, *a) - result.metric(m, *b)
+            n = d.size
+            below = np.count_nonzero(d < 0) / n  # NaN < 0 is False: a failure is not a win
+            ok = np.sort(d[np.isfinite(d)])
+            share = (np.arange(ok.size) + 0.5) / n
+            ax.plot(share, ok, color="k", lw=1.2)
+            ax.fill_between(share, ok, 0.0, where=ok < 0, color=COLORS[a[0]], alpha=0.45,
+                            label=f"{_pair_label(a)} lower", interpolate=True)  # fmt: skip
+            other = COLORS[b[0]] if b[0] != a[0] else "0.6"  # the same observer: grey
+            ax.fill_between(share, ok, 0.0, where=ok > 0, color=other, alpha=0.45,
+                            label=f"{_pair_label(b)} lower", interpolate=True)  # fmt: skip
+            ax.axhline(0.0, color="k", lw=0.8, ls="-")
+            ax.axvline(below, color="0.4", lw=0.8, ls=":")
+            ax.set_xlim(0.0, 1.0)
+            failed = n - ok.size
+            extra = f", {failed} failed" if failed else ""
+            ax.set_title(
+                f"{_pair_label(a)} $-$ {_pair_label(b)}\n"
+                f"{_pair_label(a)} lower on {100 * below:.1f} % of {n} draws{extra}",
+                fontsize=8,
+            )
+            ax.set_ylabel(rf"$\Delta$ {_INDEX_LABELS.get(m, m)}", fontsize=8)
+            ax.grid(True, alpha=0.3)
+            if row == n_rows - 1:
+                ax.set_xlabel("share of draws (sorted by the difference)")
+            if col == 0:
+                ax.legend(fontsize=7, loc="best")
+    fig.suptitle(
+        f"{result.campaign.name}: paired differences on the same {result.runs} randomized plants",
+        fontsize=9,
+    )
     return fig
 
 

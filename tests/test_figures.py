@@ -173,3 +173,117 @@ def test_sensitivity_sweeps_mark_refused_points():
     assert len(marks) == 1 and list(marks[0].get_xdata()) == [5.0], "one mark at the refused 5 N"
     texts = " ".join(t.get_text() for t in ax.texts)
     assert "SESO+NPD" in texts and "unstable" in texts and "TESO+LPD" not in texts
+
+
+# --- the paired differences, one colour per observer, the peaking inset (issue 16, item 7) ----
+
+
+@pytest.fixture(scope="module")
+def campaign_result():
+    from omr_freq.campaigns import montecarlo
+    from omr_freq.studies.ren2020.robustness import campaign_for
+
+    return montecarlo.run(campaign_for("circle"), 6, seed=2, executor="serial")
+
+
+def test_paired_differences(campaign_result):
+    import re
+
+    r = campaign_result
+    comparisons = ((("seso", "npd"), ("teso", "lpd")), (("seso", "npd"), ("seso", "lpd")))
+    metrics = ("iae_xy", "mae_theta")
+    fig = figures.paired_differences(r, metrics=metrics, comparisons=comparisons)
+    assert isinstance(fig, Figure) and len(fig.axes) == 4
+    for k, ax in enumerate(fig.axes):
+        a, b = comparisons[k // 2]
+        m = metrics[k % 2]
+        zero = [ln for ln in ax.get_lines() if list(ln.get_ydata()) == [0.0, 0.0]]
+        assert len(zero) == 1, "the zero line"
+        d = r.metric(m, *a) - r.metric(m, *b)
+        expected = np.count_nonzero(d < 0) / d.size  # independent of the figure's code
+        shown = re.search(r"lower on ([0-9.]+) % of (\d+) draws", ax.get_title())
+        assert shown, ax.get_title()
+        assert float(shown.group(1)) == pytest.approx(100 * expected, abs=0.05)
+        assert int(shown.group(2)) == r.runs
+        (curve,) = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
+        assert np.allclose(curve.get_ydata(), np.sort(d)), "the sorted differences"
+    with pytest.raises(ParameterError, match="not in the campaign"):
+        figures.paired_differences(r, comparisons=((("seso", "pid"), ("teso", "lpd")),))
+
+
+def _colors_of(ax):
+    from matplotlib.colors import to_hex
+
+    return {
+        ln.get_label(): to_hex(ln.get_color()) for ln in ax.get_lines() if ln.get_label()[0] != "_"
+    }
+
+
+def test_observers_keep_their_colours(cmp, circle_runs, campaign_result):
+    """Every figure drawing one line (bar, box) per observer draws it in COLORS[observer]."""
+    from matplotlib.colors import to_hex
+
+    want = {figures.LABELS[o]: figures.COLORS[o] for o in figures.OBSERVER_ORDER}
+    per_observer = (
+        figures.bode_comparison(cmp),
+        figures.step_comparison(cmp),
+        figures.wo_sweep(sweep_wo([1.0, 10.0])),
+        figures.phase_lag_reduction(cmp),
+    )
+    for fig in per_observer:
+        got = _colors_of(fig.axes[0])
+        named = {k: v for k, v in got.items() if k in want}
+        assert named and all(v == want[k] for k, v in named.items()), got
+    for ln in figures.noise_gain(cmp).axes[1].get_lines():
+        assert to_hex(ln.get_color()) == want[ln.get_label()]
+    # runs: the colour of the run's observer
+    for fig in (figures.xy_path(circle_runs), figures.tracking_errors(circle_runs),
+                figures.disturbance_estimates(circle_runs)):  # fmt: skip
+        got = _colors_of(fig.axes[0])
+        for r in circle_runs:
+            label = f"{r.observer.name.upper()}+{r.controller.name.upper()}"
+            assert got[label] == figures.COLORS[r.observer.name], (label, got)
+    # the loop figures (omr_freq.figures_loop) take theirs from the same COLORS
+    from omr_freq.analysis.margins import margins_table
+    from omr_freq.figures_loop import sensitivity_figure
+
+    got = _colors_of(sensitivity_figure(margins_table(channels=("x",))).axes[0])
+    assert got == want, got
+    # boxes of a campaign: the colour of the pair's observer
+    boxes = figures.campaign_boxplots(campaign_result).axes[0].patches
+    for patch, (o, _) in zip(boxes, campaign_result.campaign.pairs, strict=True):
+        assert to_hex(patch.get_facecolor()) == figures.COLORS[o]
+
+
+def test_the_same_observer_twice_stays_apart(circle_runs):
+    from omr_freq.studies.ren2020.scenarios import run_scenario
+
+    runs = [*circle_runs, run_scenario("circle", "seso", "lpd")]
+    lines = figures.tracking_errors(runs).axes[0].get_lines()
+    assert lines[1].get_color() == lines[2].get_color() == figures.COLORS["seso"]
+    assert lines[1].get_linestyle() != lines[2].get_linestyle()
+
+
+@pytest.mark.parametrize("name", ["peaking-posture", "peaking-velocity"])
+def test_peaking_inset(name):
+    """Figs. 6-7: TESO's peak sets the full scale; an inset shows the others at theirs."""
+    from omr_freq.studies.ren2020.scenarios import run_scenario
+
+    runs = [run_scenario(name, o, "lpd") for o in figures.OBSERVER_ORDER]
+    fig = figures.disturbance_estimates(runs)
+    ax_f, ax_e = fig.axes
+    assert not ax_f.child_axes and len(ax_e.child_axes) == 1
+    (ins,) = ax_e.child_axes
+    assert len(ins.get_lines()) == len(runs)
+    lo, hi = ins.get_ylim()
+    main_lo, main_hi = ax_e.get_ylim()
+    assert hi - lo < 0.5 * (main_hi - main_lo), "the inset zooms in"
+    errors = [r.F_hat[:, 0] - r.F[:, 0] for r in runs]
+    assert np.min(errors[0]) < lo, "TESO's peak leaves the inset"
+    for e in errors[1:]:
+        assert lo <= np.min(e) and np.max(e) <= hi, "RESO and SESO fit in it"
+    assert "TESO+LPD" in ins.get_title()
+    # no inset where no run dominates, or when asked for none
+    assert not figures.disturbance_estimates(runs, inset=False).axes[1].child_axes
+    sinus = [run_scenario("sinusoid", o, "lpd") for o in figures.OBSERVER_ORDER]
+    assert not figures.disturbance_estimates(sinus).axes[1].child_axes
