@@ -292,11 +292,15 @@ def _peak_inset(
     forced: bool,
 ) -> None:
     """The inset of :func:`disturbance_estimates`: every run again, y at the others' scale."""
-    peaks = [float(np.nanmax(np.abs(e))) for e in errors]
+    peaks = [float(np.nanmax(np.abs(e))) if np.isfinite(e).any() else 0.0 for e in errors]
     p = int(np.argmax(peaks))
-    others = [e for k, e in enumerate(errors) if k != p]
+    others = [e for k, e in enumerate(errors) if k != p and np.isfinite(e).any()]
     rest = max(peaks[k] for k in range(len(peaks)) if k != p)
-    if not np.isfinite(peaks[p]) or rest <= 0.0 or (not forced and peaks[p] <= ratio * rest):
+    if (
+        not np.isfinite([peaks[p], rest]).all()
+        or rest <= 0.0
+        or (not forced and peaks[p] <= ratio * rest)
+    ):
         return
     lo = min(0.0, *(float(np.nanmin(e)) for e in others))
     hi = max(0.0, *(float(np.nanmax(e)) for e in others))
