@@ -457,6 +457,7 @@ def test_cli_realistic_campaign(capsys: pytest.CaptureFixture) -> None:
     argv = ["montecarlo", "circle", "--runs", "2", "--jobs", "1", "--json", "--quiet"]
     assert main([*argv, "--realistic"]) == 0
     out = json.loads(capsys.readouterr().out)
+    assert out.pop("config")["command"] == "montecarlo" and "iae_xy" in out.pop("units")
     want = summary_dict(mc.run(campaign_for("circle", 0.2, REALISTIC), 2, executor="serial"))
     assert out == json.loads(json.dumps(want)), "the CLI's numbers are the API's"
     assert set(out) == {"scenario", "runs", "seed", "parameters", "pairs", "failed_runs",

@@ -255,4 +255,6 @@ def test_interrupt_and_resume_on_the_command_line(
     out = capsys.readouterr()
     assert f"{more} of 120 runs done" in out.err
     want = summary_dict(mc.run(campaign_for("circle"), 120, 0))
-    assert json.loads(out.out) == json.loads(json.dumps(want)), "resumed != undisturbed"
+    got = json.loads(out.out)
+    got.pop("config"), got.pop("units")  # what was asked (jobs differ); the numbers must not
+    assert got == json.loads(json.dumps(want)), "resumed != undisturbed"
