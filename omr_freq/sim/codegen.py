@@ -10,6 +10,14 @@ it contains, so a change to any kernel gives a new file and a fresh compilation,
 on-disk cache (beside the file) stays valid: numba checks only the file a cached function lives in,
 so kernels spread over several files could run stale code after an edit of a callee.
 
+Reference counting: a kernel that allocates no array (every kernel but the drivers, which a
+module names in ``ALLOCATING``) is compiled without numba's reference counting (``_nrt=False``).
+With it, a kernel that LLVM does not inline into its caller pays an ``NRT_incref`` /
+``NRT_decref`` pair, an atomic operation behind a call each, for every array argument on every
+call (``actuate`` of six copies took 85 ns that way, 9 ns without); the arrays a kernel
+receives are owned by the driver that allocated them or by the caller in Python, and outlive
+every call below it.
+
 The plain functions stay callable from Python (slowly), which the tests use to hold the compiled
 module against its source.
 """
@@ -49,11 +57,11 @@ import numpy as np
 '''
 
 
-def _function_source(fn: object, inline: bool) -> str:
+def _function_source(fn: object, inline: bool, allocates: bool) -> str:
     src = textwrap.dedent(inspect.getsource(fn))  # type: ignore[arg-type]
     lines = src.splitlines()
-    deco = '@nb.njit(cache=True, error_model="numpy"{})'.format(
-        ', inline="always"' if inline else ""
+    deco = '@nb.njit(cache=True, error_model="numpy"{}{})'.format(
+        ', inline="always"' if inline else "", "" if allocates else ", _nrt=False"
     )
     return deco + "\n" + "\n".join(lines) + "\n"
 
@@ -67,8 +75,9 @@ def source() -> str:
         for const in getattr(mod, "KERNEL_CONSTANTS", ()):
             parts.append(f"{const} = {getattr(mod, const)!r}\n")
         inline = getattr(mod, "INLINE", ())
+        allocating = getattr(mod, "ALLOCATING", ())
         for fn in getattr(mod, "KERNELS", ()):
-            parts.append("\n\n" + _function_source(fn, fn in inline))
+            parts.append("\n\n" + _function_source(fn, fn in inline, fn in allocating))
     return "".join(parts)
 
 

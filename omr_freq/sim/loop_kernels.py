@@ -779,3 +779,6 @@ KERNELS = (
     sample_update, sampled_run,
 )  # fmt: skip
 INLINE = (loop_body,)
+# The drivers allocate their work arrays (numba's reference counting on); every other kernel
+# only reads and writes arrays it is given (compiled without it, see omr_freq.sim.codegen).
+ALLOCATING = (scratch, continuous_run, continuous_batch, outputs, sampled_run)
