@@ -24,6 +24,7 @@ module against its source.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib
 import importlib.util
@@ -53,17 +54,54 @@ import math
 
 import numba as nb
 import numpy as np
+from numba.core import types as _nbt
+from numba.extending import intrinsic as _intrinsic
+
+
+@_intrinsic
+def _ix(typingctx, i):
+    """The index i as unsigned: numba then indexes without the wraparound of negative ones."""
+    if isinstance(i, _nbt.Integer):
+        return _nbt.uintp(_nbt.intp), lambda context, builder, sig, args: args[0]
+    return None
 
 '''
 
 
+class _UnsignedIndex(ast.NodeTransformer):
+    """Every array index ``a[i]`` / ``a[i, j]`` of a kernel becomes ``a[_ix(i)]`` / ...
+
+    The kernels index with non-negative integers only (offsets into ``P``, rows of the work
+    arrays), but numba turns a signed index i into ``i + n if i < 0 else i``, a compare and a
+    select on every read of ``P[o + ...]`` that LLVM cannot drop (the offsets come from ``ix``) and
+    that keeps the small loops from vectorizing; an unsigned index has no such branch. Constant
+    indices (LLVM folds the check) and ``.shape`` are left as they are.
+    """
+
+    def visit_Subscript(self, node: ast.Subscript) -> ast.AST:
+        self.generic_visit(node)
+        if isinstance(node.value, ast.Attribute) and node.value.attr == "shape":
+            return node
+        parts = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
+        wrapped = [
+            p if isinstance(p, (ast.Slice, ast.Constant))
+            else ast.Call(func=ast.Name(id="_ix", ctx=ast.Load()), args=[p], keywords=[])
+            for p in parts
+        ]  # fmt: skip
+        node.slice = (
+            ast.Tuple(elts=wrapped, ctx=ast.Load()) if isinstance(node.slice, ast.Tuple)
+            else wrapped[0]
+        )  # fmt: skip
+        return node
+
+
 def _function_source(fn: object, inline: bool, allocates: bool) -> str:
     src = textwrap.dedent(inspect.getsource(fn))  # type: ignore[arg-type]
-    lines = src.splitlines()
+    tree = ast.fix_missing_locations(_UnsignedIndex().visit(ast.parse(src)))
     deco = '@nb.njit(cache=True, error_model="numpy"{}{})'.format(
         ', inline="always"' if inline else "", "" if allocates else ", _nrt=False"
     )
-    return deco + "\n" + "\n".join(lines) + "\n"
+    return deco + "\n" + ast.unparse(tree) + "\n"
 
 
 @cache
