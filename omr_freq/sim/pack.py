@@ -116,6 +116,10 @@ def reference_table(reference: object, edges: Array, nc: int) -> Array:
         for t in (a, tp, b):
             want = [np.asarray(v, dtype=float) for v in reference(t, tp)]
             got = table_values(tab[k], t)
+            pairs = zip(got, want, strict=True)
+            flat = np.concatenate([np.broadcast_to(v, g.shape) for g, v in pairs])
+            if np.allclose(np.concatenate(got), flat, rtol=1e-12, atol=1e-12):
+                continue
             for name, g, v in zip(("qd", "qd_dot", "qd_ddot"), got, want, strict=True):
                 if not np.allclose(g, v, rtol=1e-12, atol=1e-12):
                     raise ParameterError(
@@ -181,24 +185,23 @@ def plant_block(loop: Loop) -> Array:
     return plant_block_of(p, fr.coulomb_n, fr.viscous_n_s_m, fr.v_eps_m_s)
 
 
-def _estimate_maps(obs: object, r: int, j: int) -> tuple[Array, Array]:
-    """Affine maps (z, y) -> q^ and (z, y) -> q'^ of channel j, read off the derived maps."""
+def _estimate_maps(obs: object, r: int) -> Array:
+    """Affine maps (z, y) -> q^ and (z, y) -> q'^ of every channel, read off the derived maps:
+    rows[j, 0] and rows[j, 1] (r + 1 coefficients each), from one evaluation of the estimates at
+    the r + 1 unit vectors of (z_j, y_j) of all channels at once (the channels are independent).
+    """
     one = obs.with_initial_estimates() if hasattr(obs, "with_initial_estimates") else obs
     nc = len(one.channels)
-    rows = np.zeros((2, r + 1))
-    for m in range(r + 1):
-        z = np.zeros(nc * r)
-        y = np.zeros(nc)
-        if m < r:
-            z[j * r + m] = 1.0
-        else:
-            y[j] = 1.0
-        est = one.estimates(z, y)[:, j]  # (order,)
-        if one.measured_label == "q":
-            rows[0, m], rows[1, m] = est[0], est[1]
-        else:
-            rows[1, m] = est[0]
-    return rows[0], rows[1]
+    unit = np.eye(r + 1)
+    z = np.tile(unit[:r], (nc, 1))  # (nc r, r + 1): column m is z_j = e_m in every channel
+    y = np.tile(unit[r], (nc, 1))  # (nc, r + 1): the last column is y_j = 1
+    est = one.estimates(z, y)  # (order, nc, r + 1)
+    rows = np.zeros((nc, 2, r + 1))
+    if one.measured_label == "q":
+        rows[:, 0], rows[:, 1] = est[0], est[1]
+    else:
+        rows[:, 1] = est[0]
+    return rows
 
 
 def observer_block(loop: Loop) -> Array:
@@ -206,13 +209,14 @@ def observer_block(loop: Loop) -> Array:
     obs = loop.observer
     m = obs.matrices
     r = obs.order
+    maps = _estimate_maps(obs, r)
+    M = obs.M
     out = []
     for j in range(len(obs.channels)):
         s = slice(j * r, (j + 1) * r)
-        eq, ev = _estimate_maps(obs, r, j)
         out.append(np.concatenate([
             m["A"][s, s].ravel(), m["B_y"][s, j], m["B_tau"][s, j], m["C"][j, s],
-            [m["D_y"][j], 0.0, obs.M[j]], eq, ev,
+            [m["D_y"][j], 0.0, M[j]], maps[j, 0], maps[j, 1],
         ]))  # fmt: skip
         assert out[-1].size == obs_stride(r)
     return np.concatenate(out)
