@@ -74,4 +74,4 @@ def disturbance_eval(P, o, k, nc, t, out, od, odd):
 
 
 KERNELS = (reference_eval, disturbance_eval)
-INLINE = ()
+INLINE = (reference_eval,)
