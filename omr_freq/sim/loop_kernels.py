@@ -514,8 +514,15 @@ def continuous_batch(X0, edges, IX, PP, TI, TB, tol, MET, INFO):
 def outputs(tgrid, goff, X, ix, P, OUT, U):
     """Every signal at every grid point with the formulas of its segment: OUT[b, g, j] is block b
     of :data:`AUX` for channel j, U[g] the wheel voltages."""
+    if ix[H_NC] == 3:  # the robot: the copies below unroll
+        outputs_body(tgrid, goff, X, ix, P, OUT, U, 3)
+    else:
+        outputs_body(tgrid, goff, X, ix, P, OUT, U, ix[H_NC])
+
+
+def outputs_body(tgrid, goff, X, ix, P, OUT, U, nc):
+    """:func:`outputs` for nc channels."""
     n = X.shape[1]
-    nc = ix[H_NC]
     x = np.empty(n)
     dx = np.empty(n)
     aux = np.zeros(NAUX * nc + 3)
@@ -775,10 +782,10 @@ def sampled_run(x0, z0, xf0, edges, ix, P, TI, TB, tol, NQ, NV, REC, UAPP, UCMD,
 KERNELS = (
     loop_rhs, loop_body, held_rhs, system_rhs, err_at, root_in, wheel_voltage, golden_peak,
     peak_voltage_step, error_step, metrics_point, step_end, integrate_segment, scratch,
-    continuous_run, continuous_batch, outputs, grid, segment_of, sample_command, sampled_actuate,
-    sample_update, sampled_run,
+    continuous_run, continuous_batch, outputs, outputs_body, grid, segment_of, sample_command,
+    sampled_actuate, sample_update, sampled_run,
 )  # fmt: skip
 INLINE = (loop_body,)
 # The drivers allocate their work arrays (numba's reference counting on); every other kernel
 # only reads and writes arrays it is given (compiled without it, see omr_freq.sim.codegen).
-ALLOCATING = (scratch, continuous_run, continuous_batch, outputs, sampled_run)
+ALLOCATING = (scratch, continuous_run, continuous_batch, outputs, outputs_body, sampled_run)
