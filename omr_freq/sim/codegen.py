@@ -10,6 +10,10 @@ it contains, so a change to any kernel gives a new file and a fresh compilation,
 on-disk cache (beside the file) stays valid: numba checks only the file a cached function lives in,
 so kernels spread over several files could run stale code after an edit of a callee.
 
+Indices: the copied source is the kernel's own with every array index made unsigned
+(``a[i]`` -> ``a[_ix(i)]``, see :class:`_UnsignedIndex`), which spares numba's wraparound of
+negative indices; the kernels never index from the end.
+
 Reference counting: a kernel that allocates no array (every kernel but the drivers, which a
 module names in ``ALLOCATING``) is compiled without numba's reference counting (``_nrt=False``).
 With it, a kernel that LLVM does not inline into its caller pays an ``NRT_incref`` /
@@ -83,6 +87,9 @@ class _UnsignedIndex(ast.NodeTransformer):
         if isinstance(node.value, ast.Attribute) and node.value.attr == "shape":
             return node
         parts = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
+        for p in parts:
+            if isinstance(p, ast.UnaryOp) and isinstance(p.op, ast.USub):
+                raise ValueError(f"a kernel indexes from the end: {ast.unparse(node)}")
         wrapped = [
             p if isinstance(p, (ast.Slice, ast.Constant))
             else ast.Call(func=ast.Name(id="_ix", ctx=ast.Load()), args=[p], keywords=[])
