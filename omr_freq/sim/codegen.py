@@ -10,12 +10,25 @@ it contains, so a change to any kernel gives a new file and a fresh compilation,
 on-disk cache (beside the file) stays valid: numba checks only the file a cached function lives in,
 so kernels spread over several files could run stale code after an edit of a callee.
 
+Indices: the copied source is the kernel's own with every array index made unsigned
+(``a[i]`` -> ``a[_ix(i)]``, see :class:`_UnsignedIndex`), which spares numba's wraparound of
+negative indices; the kernels never index from the end.
+
+Reference counting: a kernel that allocates no array (every kernel but the drivers, which a
+module names in ``ALLOCATING``) is compiled without numba's reference counting (``_nrt=False``).
+With it, a kernel that LLVM does not inline into its caller pays an ``NRT_incref`` /
+``NRT_decref`` pair, an atomic operation behind a call each, for every array argument on every
+call (``actuate`` of six copies took 85 ns that way, 9 ns without); the arrays a kernel
+receives are owned by the driver that allocated them or by the caller in Python, and outlive
+every call below it.
+
 The plain functions stay callable from Python (slowly), which the tests use to hold the compiled
 module against its source.
 """
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib
 import importlib.util
@@ -45,17 +58,57 @@ import math
 
 import numba as nb
 import numpy as np
+from numba.core import types as _nbt
+from numba.extending import intrinsic as _intrinsic
+
+
+@_intrinsic
+def _ix(typingctx, i):
+    """The index i as unsigned: numba then indexes without the wraparound of negative ones."""
+    if isinstance(i, _nbt.Integer):
+        return _nbt.uintp(_nbt.intp), lambda context, builder, sig, args: args[0]
+    return None
 
 '''
 
 
-def _function_source(fn: object, inline: bool) -> str:
+class _UnsignedIndex(ast.NodeTransformer):
+    """Every array index ``a[i]`` / ``a[i, j]`` of a kernel becomes ``a[_ix(i)]`` / ...
+
+    The kernels index with non-negative integers only (offsets into ``P``, rows of the work
+    arrays), but numba turns a signed index i into ``i + n if i < 0 else i``, a compare and a
+    select on every read of ``P[o + ...]`` that LLVM cannot drop (the offsets come from ``ix``) and
+    that keeps the small loops from vectorizing; an unsigned index has no such branch. Constant
+    indices (LLVM folds the check) and ``.shape`` are left as they are.
+    """
+
+    def visit_Subscript(self, node: ast.Subscript) -> ast.AST:
+        self.generic_visit(node)
+        if isinstance(node.value, ast.Attribute) and node.value.attr == "shape":
+            return node
+        parts = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
+        for p in parts:
+            if isinstance(p, ast.UnaryOp) and isinstance(p.op, ast.USub):
+                raise ValueError(f"a kernel indexes from the end: {ast.unparse(node)}")
+        wrapped = [
+            p if isinstance(p, (ast.Slice, ast.Constant))
+            else ast.Call(func=ast.Name(id="_ix", ctx=ast.Load()), args=[p], keywords=[])
+            for p in parts
+        ]  # fmt: skip
+        node.slice = (
+            ast.Tuple(elts=wrapped, ctx=ast.Load()) if isinstance(node.slice, ast.Tuple)
+            else wrapped[0]
+        )  # fmt: skip
+        return node
+
+
+def _function_source(fn: object, inline: bool, allocates: bool) -> str:
     src = textwrap.dedent(inspect.getsource(fn))  # type: ignore[arg-type]
-    lines = src.splitlines()
-    deco = '@nb.njit(cache=True, error_model="numpy"{})'.format(
-        ', inline="always"' if inline else ""
+    tree = ast.fix_missing_locations(_UnsignedIndex().visit(ast.parse(src)))
+    deco = '@nb.njit(cache=True, error_model="numpy"{}{})'.format(
+        ', inline="always"' if inline else "", "" if allocates else ", _nrt=False"
     )
-    return deco + "\n" + "\n".join(lines) + "\n"
+    return deco + "\n" + ast.unparse(tree) + "\n"
 
 
 @cache
@@ -67,8 +120,9 @@ def source() -> str:
         for const in getattr(mod, "KERNEL_CONSTANTS", ()):
             parts.append(f"{const} = {getattr(mod, const)!r}\n")
         inline = getattr(mod, "INLINE", ())
+        allocating = getattr(mod, "ALLOCATING", ())
         for fn in getattr(mod, "KERNELS", ()):
-            parts.append("\n\n" + _function_source(fn, fn in inline))
+            parts.append("\n\n" + _function_source(fn, fn in inline, fn in allocating))
     return "".join(parts)
 
 
