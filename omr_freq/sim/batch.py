@@ -22,7 +22,7 @@ from omr_freq import layout as L
 from omr_freq.errors import ParameterError
 from omr_freq.params import CHANNELS, PlantModel, RobotParams
 from omr_freq.sim.codegen import kernels
-from omr_freq.sim.pack import actuation_block, pack, plant_block
+from omr_freq.sim.pack import actuation_block, nominal_parts, pack, plant_block
 from omr_freq.sim.spec import Loop, SolveOptions
 from omr_freq.sim.stepper import I_NFEV, I_SIZE, I_STATUS, I_T
 from omr_freq.sim.tableau import METHODS, tableau
@@ -92,12 +92,16 @@ def batch_of(
     P = np.repeat(base.P[None, :], R, axis=0)
     op, oa = int(base.ix[L.H_O_PLANT]), int(base.ix[L.H_O_ACT])
     od = int(base.ix[L.H_O_DIST])
+    nominal = nominal_parts(loop) if loop.is_robot else None
     for r, plant in enumerate(plants):
-        run = loop.replace(plant=plant)
-        block = plant_block(run)
+        if not isinstance(plant, RobotParams | PlantModel):
+            raise ParameterError(
+                f"`plants[{r}]` must be a RobotParams or a PlantModel, got {plant!r}"
+            )
+        block = plant_block(loop, plant)
         P[r, op : op + block.size] = block
         if loop.is_robot:
-            act, mode = actuation_block(run)
+            act, mode = actuation_block(loop, plant, nominal)
             P[r, oa : oa + act.size] = act
             ix[r, L.H_ACT] = mode
     if disturbance_pieces is not None:

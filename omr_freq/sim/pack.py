@@ -20,7 +20,7 @@ from omr_freq.models.block_kernels import ACT_SIZE, obs_stride
 from omr_freq.models.robot import coriolis_matrix, input_matrix, input_matrix_inv
 from omr_freq.models.robot import plant_block as plant_block_of
 from omr_freq.models.signals_kernels import DIST_ROW, REF_ROW, reference_eval
-from omr_freq.params import CHANNELS, RobotParams
+from omr_freq.params import CHANNELS, PlantModel, RobotParams
 from omr_freq.sim.spec import Loop
 
 __all__ = ["Packed", "affine_in_angle", "build_header", "pack", "signals_of"]
@@ -176,10 +176,10 @@ def disturbance_table(signals: tuple, edges: Array) -> tuple[Array, Array]:
 # --- blocks ---------------------------------------------------------------------------------------
 
 
-def plant_block(loop: Loop) -> Array:
+def plant_block(loop: Loop, plant: RobotParams | PlantModel | None = None) -> Array:
     """The robot's block (:func:`omr_freq.models.omr_kernels.omr_plant_block`), or a channel's
-    [M_j, C_jj]."""
-    p = loop.true_plant
+    [M_j, C_jj], of ``plant`` (default the loop's true plant) in the loop."""
+    p = loop.true_plant if plant is None else plant
     if not loop.is_robot:
         j = CHANNELS.index(loop.channels[0])
         return np.array([p.M_diag[j], coriolis_matrix(p, 0.0)[j, j]])
@@ -241,19 +241,30 @@ def _theta_free(bp: Array, bc: Array) -> tuple[Array, bool]:
     return const, bool(np.abs(varying).max() <= 1e-13 * scale)
 
 
-def actuation_block(loop: Loop) -> tuple[Array, int]:
-    """[B_ctrl^-1 parts, B_obs parts, Tp, To, u_limit] and the actuation mode."""
-    true = loop.true_plant
+def nominal_parts(loop: Loop) -> tuple[Array, Array]:
+    """B and B^-1 of the loop's nominal model as cos/sin/constant parts (the observer's and the
+    controller's: the same for every plant a campaign draws)."""
     nominal = loop.observer.params
+    return affine_in_angle(input_matrix, nominal), affine_in_angle(input_matrix_inv, nominal)
+
+
+def actuation_block(
+    loop: Loop,
+    plant: RobotParams | PlantModel | None = None,
+    nominal: tuple[Array, Array] | None = None,
+) -> tuple[Array, int]:
+    """[B_ctrl^-1 parts, B_obs parts, Tp, To, u_limit] and the actuation mode, with ``plant``
+    acting (default the loop's true plant; ``nominal``: :func:`nominal_parts`, if known)."""
+    true = loop.true_plant if plant is None else plant
     ulim = loop.actuators.u_limit_v
     bp = affine_in_angle(input_matrix, true)
     if loop.actuation == "force":
         bo, bci = bp, affine_in_angle(input_matrix_inv, true)
         same = True
     else:
-        bo = affine_in_angle(input_matrix, nominal)
-        bci = affine_in_angle(input_matrix_inv, nominal)
-        same = true.p2 == nominal.p2 and true.L0 == nominal.L0
+        bo, bci = nominal_parts(loop) if nominal is None else nominal
+        params = loop.observer.params
+        same = true.p2 == params.p2 and true.L0 == params.L0
     tp = to = np.eye(3)
     if ulim is not None:
         mode = L.ACT_GENERAL
