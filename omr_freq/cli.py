@@ -153,7 +153,36 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     sm.add_argument(
         "--plot", type=Path, default=None, help="write a figure of the run (.png, .svg or .pdf)"
     )
+    _add_knobs(sm)
+    sm.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="final time in s, at most the scenario's (default: the scenario's)",
+    )
     _add_realism(sm, 'run an unstable sampled loop anyway (JSON: "stable": false)')
+
+
+def _add_knobs(parser: argparse.ArgumentParser) -> None:
+    """``--robot``, ``--wo``, ``--kp``, ``--kd`` of ``simulate`` and ``montecarlo``: the
+    command line wins over the robot file, which wins over the scenario's values."""
+    k = parser.add_argument_group(
+        "your robot and design",
+        "a value given here wins over the robot file's, which wins over the scenario's",
+    )
+    k.add_argument(
+        "--robot",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="robot file (TOML: [robot], [observer] wo, [controller] kind, kp, kd)",
+    )
+    k.add_argument("--wo", type=_wo, default=None,
+                   help="observer bandwidth in rad/s (default: the scenario's, 5)")  # fmt: skip
+    k.add_argument("--kp", type=float, default=None,
+                   help="LPD gain kp in 1/s^2 (default: the scenario's LPD)")  # fmt: skip
+    k.add_argument("--kd", type=float, default=None,
+                   help="LPD gain kd in 1/s (default: the scenario's LPD)")  # fmt: skip
 
 
 def _add_realism(parser: argparse.ArgumentParser, allow_help: str) -> None:
@@ -221,6 +250,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=Path("bode.png"),
         help="output file; format from the suffix: .png, .svg or .pdf",
     )
+    b.add_argument("--robot", type=Path, default=None, metavar="FILE",
+                   help="robot file (its inertias set the noise responses; its [observer] wo "
+                   "is used unless --wo is given)")  # fmt: skip
 
     _add_simulate(sub)
     _add_loop_commands(sub)
@@ -268,6 +300,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="attempts after the first for a chunk lost with its worker or failing (default 3)",
     )
     mc.add_argument("--quiet", action="store_true", help="no progress bar or notes on stderr")
+    mc.add_argument(
+        "--observer",
+        action="append",
+        default=None,
+        metavar="NAMES",
+        help="run only these observers (repeatable or a comma list; default all)",
+    )
+    mc.add_argument(
+        "--controller",
+        action="append",
+        default=None,
+        metavar="NAMES",
+        help="run only these controllers (repeatable or a comma list; default both)",
+    )
+    _add_knobs(mc)
     _add_realism(mc, "run unstable sampled loops anyway")
 
     r = sub.add_parser("report", help="build the PDF report")
@@ -423,7 +470,13 @@ def _cmd_bode(args: argparse.Namespace) -> int:
     from omr_freq.io import check_writable
 
     check_writable(args.out, "--out", figures.FIGURE_SUFFIXES)  # fail before computing
-    path = figures.save(figures.bode_comparison(compare(args.wo)), args.out, "--out")
+    rf = _load_robot(args.robot)
+    wo = args.wo
+    if rf is not None and rf.wo is not None and not _given(args, "wo"):
+        wo = rf.wo
+    params = None if rf is None else rf.robot
+    fig = figures.bode_comparison(compare(wo, params=params))
+    path = figures.save(fig, args.out, "--out")
     print(f"wrote {path}")
     return 0
 
@@ -526,8 +579,9 @@ def _say_simulate(args: argparse.Namespace, sc: object, cfg: object | None) -> N
         )
 
 
-def _run_real(args: argparse.Namespace, cfg: object) -> object:
-    """The sampled-data run the ``simulate`` options describe (``cfg``: :func:`_real_config`)."""
+def _run_real(args: argparse.Namespace, cfg: object, sc: object | None = None) -> object:
+    """The sampled-data run the ``simulate`` options describe (``cfg``: :func:`_real_config`;
+    ``sc``: the scenario with the knobs applied, None for the paper's)."""
     from dataclasses import replace
 
     from omr_freq.errors import UnstableLoopError
@@ -537,8 +591,9 @@ def _run_real(args: argparse.Namespace, cfg: object) -> object:
         cfg = replace(cfg, seed=args.seed)  # type: ignore[type-var]
     try:
         return run_config(
-            args.scenario, args.observer, args.controller, cfg, allow_unstable=args.allow_unstable
-        )
+            args.scenario if sc is None else sc,  # type: ignore[arg-type]
+            args.observer, args.controller, cfg, allow_unstable=args.allow_unstable,
+        )  # fmt: skip
     except UnstableLoopError as exc:
         raise UnstableLoopError(
             f"{exc} (on the command line: `--ts`, `--allow-unstable`)",
@@ -569,6 +624,69 @@ def _realism(cfg: object) -> dict[str, object]:
     }
 
 
+def _knobbed(
+    args: argparse.Namespace, sc: object, controllers: Sequence[str]
+) -> tuple[object, object | None, dict[str, object]]:
+    """The scenario ``sc`` with ``--robot``, ``--wo``, ``--kp``, ``--kd`` (and ``simulate``'s
+    ``--duration``) applied, the command line winning over the robot file; ``sc`` itself when
+    none is given (today's run exactly). Returns the scenario, the RobotFile (or None) and the
+    values used with their source. ``controllers``: the controllers the run uses, to refuse
+    ``--kp``/``--kd`` where they cannot apply (the NPD's gains follow from its wc, Eq. 10)."""
+    from dataclasses import replace
+
+    from omr_freq.controllers.pd import LPD
+    from omr_freq.errors import ParameterError
+
+    rf = _load_robot(args.robot)
+    changes: dict[str, object] = {}
+    used: dict[str, object] = {}
+    if rf is not None:
+        changes["robot"] = rf.robot  # type: ignore[attr-defined]
+    for key in ("wo", "kp", "kd"):
+        cli = getattr(args, key)
+        filed = getattr(rf, key) if rf is not None else None
+        value = cli if cli is not None else filed
+        if value is not None:
+            used[key] = {"value": value, "source": "command line" if cli is not None else
+                         "robot file"}  # fmt: skip
+    if "wo" in used:
+        changes["wo"] = used["wo"]["value"]  # type: ignore[index]
+    gains = [k for k in ("kp", "kd") if k in used]
+    if gains:
+        cli_gains = [f"`--{k}`" for k in gains if _set_here(args, k)]
+        if "lpd" not in controllers:
+            what = ", ".join(cli_gains) or f"the robot file's [controller] {', '.join(gains)}"
+            msg = (
+                f"{what}: the LPD's gains, and this run uses the NPD only (its gains follow "
+                "from its bandwidth wc, Eq. 10)"
+            )
+            if cli_gains:
+                raise ParameterError(f"{msg}; give `--controller lpd` or leave them out")
+            _warn(f"{msg}; ignored")
+        elif "npd" in controllers:
+            _note(f"{', '.join(gains)} set the LPD's gains; the NPD pairs keep theirs (Eq. 10)")
+        lpd = sc.lpd  # type: ignore[attr-defined]
+        kp = used["kp"]["value"] if "kp" in used else lpd.Kp  # type: ignore[index]
+        kd = used["kd"]["value"] if "kd" in used else lpd.Kd  # type: ignore[index]
+        changes["lpd"] = LPD(kp, kd)
+    duration = getattr(args, "duration", None)
+    if duration is not None:
+        limit = sc.duration  # type: ignore[attr-defined]
+        if not math.isfinite(duration) or not 0 < duration <= limit:
+            raise ParameterError(
+                f"`--duration` must be in (0, {limit:g}] s for {sc.name!r} (its reference and "  # type: ignore[attr-defined]
+                f"disturbance are defined up to {limit:g} s), got {duration!r}"
+            )
+        changes["duration"] = float(duration)
+        used["duration"] = {"value": float(duration), "source": "command line"}
+    return (replace(sc, **changes) if changes else sc), rf, used  # type: ignore[type-var]
+
+
+def _set_here(args: argparse.Namespace, dest: str) -> bool:
+    """Whether ``--dest`` was given (not a default)."""
+    return getattr(args, dest, None) is not None
+
+
 def _simulate_config(args: argparse.Namespace, sc: object, res: object, cfg: object | None) -> dict:
     """``simulate --json``'s ``"config"``: the command, the scenario, the run's own record
     (:attr:`SimulationResult.config`), the seed in effect and the realism settings."""
@@ -590,6 +708,19 @@ def _simulate_config(args: argparse.Namespace, sc: object, res: object, cfg: obj
         "allow_unstable": bool(args.allow_unstable),
         "realism": None if cfg is None else _realism(cfg),
     }
+    return out | _knob_record(args)
+
+
+def _knob_record(args: argparse.Namespace) -> dict[str, object]:
+    """The JSON ``config``'s record of the knobs: nothing when none is given (today's JSON);
+    else ``"knobs"`` (each value used and its source) and, with a file, ``"robot_file"``."""
+    used = getattr(args, "knobs_used", None)
+    rf = getattr(args, "robot_used", None)
+    out: dict[str, object] = {}
+    if used:
+        out["knobs"] = used
+    if rf is not None:
+        out["robot_file"] = rf.to_dict()  # type: ignore[attr-defined]
     return out
 
 
@@ -609,12 +740,30 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     robot = sc.model == "robot"
     sampled = _sampled_asked(args)
     cfg = _real_config(args, robot) if sampled else None  # checked before anything is said
+    file_kind = None
+    if args.robot is not None:
+        file_kind = _load_robot(args.robot).controller  # type: ignore[attr-defined]
+    if args.controller is None and file_kind is not None:
+        args.controller = file_kind  # the file's [controller] kind, below the command line
+    used_ctrl = args.controller or sc.default_controller
+    mine, rf, used = _knobbed(args, sc, (used_ctrl,))
+    args.knobs_used, args.robot_used = used, rf
+    if file_kind is not None:
+        used["controller"] = {"value": file_kind, "source": "robot file"}
     _say_simulate(args, sc, cfg)
     if sampled:
-        res = _run_real(args, cfg)
+        res = _run_real(args, cfg, None if mine is sc else mine)
         m = res.tracking_indices()
         if not robot:
             m |= res.estimation_indices(sc.channel)
+    elif mine is not sc:
+        from omr_freq.studies.ren2020.scenarios import run
+
+        obs = mine.observer(args.observer or mine.default_observer)  # type: ignore[attr-defined]
+        res = run(mine, obs, args.controller, seed=args.seed, backend=args.backend)
+        m = metrics.tracking_indices(res)
+        if not robot:
+            m |= metrics.estimation_indices(res, sc.channel)
     else:
         res = run_scenario(
             args.scenario, args.observer, args.controller, args.seed, backend=args.backend
@@ -708,11 +857,43 @@ def _montecarlo_campaign(args: argparse.Namespace) -> object:
     from omr_freq.studies.ren2020.robustness import campaign_for
     from omr_freq.studies.ren2020.scenarios import scenario
 
-    robot = scenario(args.scenario).model == "robot"
+    sc = scenario(args.scenario)
+    robot = sc.model == "robot"
     config = _real_config(args, robot) if _sampled_asked(args) else None
+    observers = _pair_filter(args.observer, OBSERVERS, "--observer")
+    controllers = _pair_filter(args.controller, _CONTROLLERS, "--controller")
+    mine, rf, used = _knobbed(args, sc, controllers)
+    if rf is not None and rf.controller is not None and not args.quiet:  # type: ignore[attr-defined]
+        _note(
+            f"the robot file's [controller] kind = {rf.controller!r} applies to `simulate`; "  # type: ignore[attr-defined]
+            "montecarlo runs the controllers of `--controller` (default both)"
+        )
+    args.knobs_used, args.robot_used = used, rf
     _say_realism(args, robot, config)
-    campaign = campaign_for(args.scenario, args.uncertainty, config)
+    if args.observer is None and args.controller is None and mine is sc:
+        campaign = campaign_for(args.scenario, args.uncertainty, config)  # today's campaign
+    else:
+        campaign = campaign_for(
+            mine, args.uncertainty, config, observers=observers, controllers=controllers
+        )
     return replace(campaign, allow_unstable=True) if args.allow_unstable else campaign
+
+
+def _pair_filter(given: Sequence[str] | None, names: Sequence[str], flag: str) -> tuple[str, ...]:
+    """``--observer``/``--controller`` of ``montecarlo``: repeatable, comma lists, any case;
+    the names kept in the paper's order (all of them when not given)."""
+    from omr_freq.errors import ParameterError
+
+    if given is None:
+        return tuple(names)
+    asked = [_canonical(n.strip(), names) for g in given for n in g.split(",") if n.strip()]
+    unknown = [n for n in asked if n not in names]
+    if unknown or not asked:
+        raise ParameterError(
+            f"`{flag}` must name one or more of {', '.join(names)} (comma-separated or "
+            f"repeated), got {', '.join(map(repr, unknown or given))}"
+        )
+    return tuple(n for n in names if n in asked)
 
 
 def _interrupted(exc: object, argv: Sequence[str], checkpoint: Path | None) -> int:
@@ -853,7 +1034,7 @@ def _montecarlo_config(args: argparse.Namespace, result: object) -> dict[str, ob
         "accuracy_draws": args.accuracy,
         "loop": base,
         "version": __version__,
-    }
+    } | _knob_record(args)
 
 
 def _print_montecarlo(args: argparse.Namespace, summary: dict) -> None:
@@ -905,44 +1086,16 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _robot_file(path: Path | None) -> object:
-    """The ``[robot]`` table of a TOML robot file as RobotParams (None: the paper's robot).
+    """The robot of a robot file as RobotParams (None: the paper's robot), read by
+    :func:`omr_freq.robotfile.load_robot_file` (its errors name the file, the key and the fix)."""
+    return None if path is None else _load_robot(path).robot
 
-    Keys are the names of RobotParams' fields; a key left out keeps the paper's value. (A minimal
-    reader for ``--robot`` of the loop commands; the robot files of issue 11 may replace it.)
-    """
-    import difflib
-    import tomllib
-    from dataclasses import fields
 
-    from omr_freq.errors import ParameterError
-    from omr_freq.params import RobotParams
+def _load_robot(path: Path | None) -> object:
+    """The :class:`~omr_freq.robotfile.RobotFile` of ``--robot`` (None when not given)."""
+    from omr_freq.robotfile import load_robot_file
 
-    if path is None:
-        return None
-    try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ParameterError(f"`--robot`: no such file {str(path)!r}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"`--robot` {str(path)!r} is not valid TOML: {exc}") from None
-    table = data.get("robot")
-    if not isinstance(table, dict):
-        raise ParameterError(f"`--robot` {str(path)!r} needs a [robot] table of RobotParams keys")
-    names = [f.name for f in fields(RobotParams)]
-    for key, value in table.items():
-        if key not in names:
-            near = difflib.get_close_matches(key, names, n=1, cutoff=0.4)
-            hint = f"; did you mean {near[0]!r}?" if near else ""
-            hint += f" (valid keys: {', '.join(names)})"
-            raise ParameterError(f"`--robot` {str(path)!r}: unknown key {key!r}{hint}")
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ParameterError(
-                f"`--robot` {str(path)!r}: `{key}` must be a number, got {value!r}"
-            )
-    try:
-        return RobotParams(**{k: float(v) for k, v in table.items()})
-    except ParameterError as exc:
-        raise ParameterError(f"`--robot` {str(path)!r}: {exc}") from None
+    return None if path is None else load_robot_file(path)
 
 
 def _gain_args(p: argparse.ArgumentParser, what: str) -> None:

@@ -9,6 +9,7 @@ observer with every controller, the plant's m, Iv and p1 uniformly +-20 %, the s
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -16,7 +17,7 @@ import numpy as np
 from omr_freq.campaigns.montecarlo import Campaign, CampaignResult
 from omr_freq.errors import ParameterError, check_positive
 from omr_freq.params import OBSERVERS
-from omr_freq.studies.ren2020.scenarios import scenario
+from omr_freq.studies.ren2020.scenarios import Scenario, scenario
 
 if TYPE_CHECKING:
     from omr_freq.studies.ren2020.sensitivity import RealConfig
@@ -27,13 +28,21 @@ __all__ = ["INDICES", "campaign_for", "summary_dict", "win_fraction"]
 INDICES = ("iae_xy", "iae_theta", "mae_xy", "mae_theta")
 
 
-def campaign_for(name: str, uncertainty: float = 0.2, config: RealConfig | None = None) -> Campaign:
+def campaign_for(
+    name: str | Scenario,
+    uncertainty: float = 0.2,
+    config: RealConfig | None = None,
+    *,
+    observers: Sequence[str] = OBSERVERS,
+    controllers: Sequence[str] = ("lpd", "npd"),
+) -> Campaign:
     """Every observer x controller on scenario ``name``, m, Iv and p1 spread by ``uncertainty``.
 
     Parameters
     ----------
     name
-        A scenario name.
+        A scenario name, or a :class:`~omr_freq.scenarios.Scenario` (a user's: its robot, wo,
+        duration, LPD).
     uncertainty
         Relative half-width of the uniform spread (0.2 = +-20 %); must be below 1.
     config
@@ -42,21 +51,24 @@ def campaign_for(name: str, uncertainty: float = 0.2, config: RealConfig | None 
         (:func:`~omr_freq.sensitivity.real_loop`; its mismatch is the robot the draws perturb,
         the sensor noise is drawn anew in every run), DOP853 at rtol 1e-9, atol 1e-12 between
         the samples, as :func:`~omr_freq.sensitivity.run_config`.
+    observers, controllers
+        The pairs run: every observer with every controller of these (default all six).
     """
     u = check_positive("uncertainty", uncertainty, allow_zero=True)
     if u >= 1.0:
         raise ParameterError(f"`uncertainty` must be below 1, got {u!r}; e.g. 0.2 for +-20 %")
-    sc = scenario(name)
+    sc = name if isinstance(name, Scenario) else scenario(name)
     robot = sc.model == "robot"
     spreads = dict(
         parameters={"m": u, "Iv": u, "p1": u} if u > 0 else {},
         q0={"x": 0.05, "y": 0.05, "theta": 0.05} if robot else 0.05,
     )
+    obs, ctrls = tuple(observers), tuple(controllers)
     if config is None:
-        return Campaign(sc, observers=OBSERVERS, controllers=("lpd", "npd"), **spreads)
+        return Campaign(sc, observers=obs, controllers=ctrls, **spreads)
     from omr_freq.studies.ren2020.sensitivity import real_loop
 
-    loops = {(o, c): real_loop(name, o, c, config) for o in OBSERVERS for c in ("lpd", "npd")}
+    loops = {(o, c): real_loop(sc, o, c, config) for o in obs for c in ctrls}
     return Campaign(sc, loops=loops, method="DOP853", rtol=1e-9, atol=1e-12, **spreads)
 
 

@@ -119,6 +119,9 @@ class Scenario:
         Output grid step in s.
     notes
         Choices made where the paper is silent.
+    robot
+        The robot simulated and modelled (None: the paper's, Table 1); a robot file's
+        (:mod:`omr_freq.robotfile`) through ``dataclasses.replace``.
     """
 
     name: str
@@ -141,6 +144,7 @@ class Scenario:
     channel: Channel = "x"
     dt_output: float = 1e-3
     notes: str = ""
+    robot: RobotParams | None = None
 
     def __post_init__(self) -> None:
         check_choice("model", self.model, ("channel", "robot"))
@@ -165,6 +169,8 @@ class Scenario:
                 object.__setattr__(self, f, tuple(float(x) for x in arr))
         if not isinstance(self.lpd, LPD):
             raise ParameterError(f"`lpd` must be an LPD, got {self.lpd!r}")
+        if self.robot is not None and not isinstance(self.robot, RobotParams):
+            raise ParameterError(f"`robot` must be a RobotParams or None, got {self.robot!r}")
 
     @property
     def channels(self) -> tuple[Channel, ...]:
@@ -177,7 +183,7 @@ class Scenario:
         return Observer(
             name,
             wo=self.wo,
-            params=params or RobotParams(),
+            params=params or self.robot or RobotParams(),
             channels=self.channels,
             q_hat0=self.q_hat0,
             q_dot_hat0=self.q_dot_hat0,

@@ -48,7 +48,7 @@ from omr_freq.observers.discrete import DESIGNS, Design, check_Ts
 from omr_freq.params import OBSERVERS
 from omr_freq.sim.sampled import PdSource, SampledResult, check_pd_on, solve_sampled
 from omr_freq.sim.spec import Loop, Sampling
-from omr_freq.studies.ren2020.scenarios import SCENARIO_NAMES
+from omr_freq.studies.ren2020.scenarios import SCENARIO_NAMES, Scenario
 from omr_freq.studies.ren2020.scenarios import scenario as get_scenario
 
 __all__ = [
@@ -279,7 +279,7 @@ def run_real(
 
 
 def run_config(
-    scenario_name: str,
+    scenario_name: str | Scenario,
     observer: str | None,
     controller: str | None,
     config: RealConfig,
@@ -302,7 +302,7 @@ def run_config(
 
 
 def real_loop(
-    scenario_name: str,
+    scenario_name: str | Scenario,
     observer: str | None = None,
     controller: str | None = None,
     config: RealConfig | None = None,
@@ -322,8 +322,11 @@ def real_loop(
     config = REALISTIC if config is None else config
     if not isinstance(config, RealConfig):
         raise ParameterError(f"`config` must be a RealConfig, got {config!r}")
-    check_choice("scenario", scenario_name, SCENARIO_NAMES)
-    sc = get_scenario(scenario_name)
+    if isinstance(scenario_name, Scenario):  # a scenario of the user's (robot file, knobs)
+        sc = scenario_name
+    else:
+        check_choice("scenario", scenario_name, SCENARIO_NAMES)
+        sc = get_scenario(scenario_name)
     sc = sc.with_seed(config.seed) if sc.seeded else sc
     robot = sc.model == "robot"
     base = montecarlo.scenario_loop(
