@@ -663,7 +663,7 @@ def _knobbed(
             if cli_gains:
                 raise ParameterError(f"{msg}; give `--controller lpd` or leave them out")
             _warn(f"{msg}; ignored")
-        elif "npd" in controllers:
+        elif "npd" in controllers and not getattr(args, "quiet", False):
             _note(f"{', '.join(gains)} set the LPD's gains; the NPD pairs keep theirs (Eq. 10)")
         lpd = sc.lpd  # type: ignore[attr-defined]
         kp = used["kp"]["value"] if "kp" in used else lpd.Kp  # type: ignore[index]
