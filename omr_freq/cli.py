@@ -257,6 +257,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_simulate(sub)
     _add_loop_commands(sub)
 
+    _add_montecarlo_command(sub)
+
+    r = sub.add_parser("report", help="build the PDF report")
+    r.add_argument("--out", type=Path, default=Path("reports/omr_freq_report.pdf"))
+    r.add_argument("--wo", type=_wo, default=5.0, help="observer bandwidth in rad/s (default 5)")
+    return p
+
+
+def _add_montecarlo_command(sub: argparse._SubParsersAction) -> None:
     mc = sub.add_parser("montecarlo", help="robustness campaign: randomized plant, every pair")
     mc.add_argument("scenario", help="a scenario name (circle and square are the trajectories)")
     mc.add_argument("--runs", type=int, required=True, help="number of random draws")
@@ -316,11 +325,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_knobs(mc)
     _add_realism(mc, "run unstable sampled loops anyway")
-
-    r = sub.add_parser("report", help="build the PDF report")
-    r.add_argument("--out", type=Path, default=Path("reports/omr_freq_report.pdf"))
-    r.add_argument("--wo", type=_wo, default=5.0, help="observer bandwidth in rad/s (default 5)")
-    return p
 
 
 def _claims_config(args: argparse.Namespace, ids: Sequence[str]) -> dict[str, object]:
