@@ -629,19 +629,19 @@ def _realism(cfg: object) -> dict[str, object]:
 
 
 def _knobbed(
-    args: argparse.Namespace, sc: object, controllers: Sequence[str]
-) -> tuple[object, object | None, dict[str, object]]:
+    args: argparse.Namespace, sc: object, controllers: Sequence[str], rf: object | None
+) -> tuple[object, dict[str, object]]:
     """The scenario ``sc`` with ``--robot``, ``--wo``, ``--kp``, ``--kd`` (and ``simulate``'s
     ``--duration``) applied, the command line winning over the robot file; ``sc`` itself when
-    none is given (today's run exactly). Returns the scenario, the RobotFile (or None) and the
-    values used with their source. ``controllers``: the controllers the run uses, to refuse
-    ``--kp``/``--kd`` where they cannot apply (the NPD's gains follow from its wc, Eq. 10)."""
+    none is given (today's run exactly). ``rf``: the RobotFile of ``--robot`` (None without).
+    Returns the scenario and the values used with their source. ``controllers``: the
+    controllers the run uses, to refuse ``--kp``/``--kd`` where they cannot apply (the NPD's
+    gains follow from its wc, Eq. 10)."""
     from dataclasses import replace
 
     from omr_freq.controllers.pd import LPD
     from omr_freq.errors import ParameterError
 
-    rf = _load_robot(args.robot)
     changes: dict[str, object] = {}
     used: dict[str, object] = {}
     if rf is not None:
@@ -683,7 +683,7 @@ def _knobbed(
             )
         changes["duration"] = float(duration)
         used["duration"] = {"value": float(duration), "source": "command line"}
-    return (replace(sc, **changes) if changes else sc), rf, used  # type: ignore[type-var]
+    return (replace(sc, **changes) if changes else sc), used  # type: ignore[type-var]
 
 
 def _set_here(args: argparse.Namespace, dest: str) -> bool:
@@ -691,7 +691,9 @@ def _set_here(args: argparse.Namespace, dest: str) -> bool:
     return getattr(args, dest, None) is not None
 
 
-def _simulate_config(args: argparse.Namespace, sc: object, res: object, cfg: object | None) -> dict:
+def _simulate_config(
+    args: argparse.Namespace, sc: object, res: object, cfg: object | None, knobs: dict
+) -> dict:
     """``simulate --json``'s ``"config"``: the command, the scenario, the run's own record
     (:attr:`SimulationResult.config`), the seed in effect and the realism settings."""
     from dataclasses import replace
@@ -712,14 +714,12 @@ def _simulate_config(args: argparse.Namespace, sc: object, res: object, cfg: obj
         "allow_unstable": bool(args.allow_unstable),
         "realism": None if cfg is None else _realism(cfg),
     }
-    return out | _knob_record(args)
+    return out | knobs
 
 
-def _knob_record(args: argparse.Namespace) -> dict[str, object]:
+def _knob_record(used: dict[str, object], rf: object | None) -> dict[str, object]:
     """The JSON ``config``'s record of the knobs: nothing when none is given (today's JSON);
     else ``"knobs"`` (each value used and its source) and, with a file, ``"robot_file"``."""
-    used = getattr(args, "knobs_used", None)
-    rf = getattr(args, "robot_used", None)
     out: dict[str, object] = {}
     if used:
         out["knobs"] = used
@@ -744,14 +744,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     robot = sc.model == "robot"
     sampled = _sampled_asked(args)
     cfg = _real_config(args, robot) if sampled else None  # checked before anything is said
-    file_kind = None
-    if args.robot is not None:
-        file_kind = _load_robot(args.robot).controller  # type: ignore[attr-defined]
+    rf = _load_robot(args.robot)
+    file_kind = None if rf is None else rf.controller  # type: ignore[attr-defined]
     if args.controller is None and file_kind is not None:
         args.controller = file_kind  # the file's [controller] kind, below the command line
     used_ctrl = args.controller or sc.default_controller
-    mine, rf, used = _knobbed(args, sc, (used_ctrl,))
-    args.knobs_used, args.robot_used = used, rf
+    mine, used = _knobbed(args, sc, (used_ctrl,), rf)
     if file_kind is not None:
         used["controller"] = {"value": file_kind, "source": "robot file"}
     _say_simulate(args, sc, cfg)
@@ -790,7 +788,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "metrics": {k: _json_number(float(m[k])) for k in keys if k in m},
     }
     out["units"] = metrics.units_of(out["metrics"], sc.channel)  # type: ignore[arg-type]
-    out["config"] = _simulate_config(args, sc, res, cfg)
+    out["config"] = _simulate_config(args, sc, res, cfg, _knob_record(used, rf))
     if sampled:
         out["stable"] = bool(res.stable)
         out["sampled"] = {
@@ -853,9 +851,9 @@ def _check_montecarlo(args: argparse.Namespace) -> None:
         check_writable(args.checkpoint, "--checkpoint")
 
 
-def _montecarlo_campaign(args: argparse.Namespace) -> object:
-    """The campaign the options describe: the paper's continuous loop, or with the "robot as
-    built" options its sampled robot."""
+def _montecarlo_campaign(args: argparse.Namespace) -> tuple[object, dict[str, object]]:
+    """The campaign the options describe (the paper's continuous loop, or with the "robot as
+    built" options its sampled robot) and the config's record of the knobs."""
     from dataclasses import replace
 
     from omr_freq.studies.ren2020.robustness import campaign_for
@@ -866,13 +864,13 @@ def _montecarlo_campaign(args: argparse.Namespace) -> object:
     config = _real_config(args, robot) if _sampled_asked(args) else None
     observers = _pair_filter(args.observer, OBSERVERS, "--observer")
     controllers = _pair_filter(args.controller, _CONTROLLERS, "--controller")
-    mine, rf, used = _knobbed(args, sc, controllers)
+    rf = _load_robot(args.robot)
+    mine, used = _knobbed(args, sc, controllers, rf)
     if rf is not None and rf.controller is not None and not args.quiet:  # type: ignore[attr-defined]
         _note(
             f"the robot file's [controller] kind = {rf.controller!r} applies to `simulate`; "  # type: ignore[attr-defined]
             "montecarlo runs the controllers of `--controller` (default both)"
         )
-    args.knobs_used, args.robot_used = used, rf
     _say_realism(args, robot, config)
     if args.observer is None and args.controller is None and mine is sc:
         campaign = campaign_for(args.scenario, args.uncertainty, config)  # today's campaign
@@ -880,7 +878,8 @@ def _montecarlo_campaign(args: argparse.Namespace) -> object:
         campaign = campaign_for(
             mine, args.uncertainty, config, observers=observers, controllers=controllers
         )
-    return replace(campaign, allow_unstable=True) if args.allow_unstable else campaign
+    knobs = _knob_record(used, rf)
+    return (replace(campaign, allow_unstable=True) if args.allow_unstable else campaign), knobs
 
 
 def _pair_filter(given: Sequence[str] | None, names: Sequence[str], flag: str) -> tuple[str, ...]:
@@ -965,7 +964,8 @@ def _montecarlo(args: argparse.Namespace) -> int:
     from omr_freq.studies.ren2020.robustness import summary_dict
 
     _check_montecarlo(args)
-    result = _run_campaign(args, _montecarlo_campaign(args))
+    campaign, knobs = _montecarlo_campaign(args)
+    result = _run_campaign(args, campaign)
     summary = summary_dict(result)
     if args.accuracy:
         errors = result.accuracy(args.accuracy)
@@ -984,7 +984,7 @@ def _montecarlo(args: argparse.Namespace) -> int:
     if "accuracy" in summary:
         units["max_q_error"] = "m (x, y), rad (theta)"
     summary["units"] = units
-    summary["config"] = _montecarlo_config(args, result)
+    summary["config"] = _montecarlo_config(args, result, knobs)
     if args.out is not None:
         with atomic_path(args.out, "--out") as tmp:
             if args.out.suffix.lower() == ".csv":
@@ -1000,7 +1000,9 @@ def _montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _montecarlo_config(args: argparse.Namespace, result: object) -> dict[str, object]:
+def _montecarlo_config(
+    args: argparse.Namespace, result: object, knobs: dict[str, object]
+) -> dict[str, object]:
     """``montecarlo --json``'s ``"config"``: the command's options that determine the numbers,
     the campaign's draws and integrator, and the record of its base loop (robot, sampling)."""
     from omr_freq import __version__
@@ -1038,7 +1040,7 @@ def _montecarlo_config(args: argparse.Namespace, result: object) -> dict[str, ob
         "accuracy_draws": args.accuracy,
         "loop": base,
         "version": __version__,
-    } | _knob_record(args)
+    } | knobs
 
 
 def _print_montecarlo(args: argparse.Namespace, summary: dict) -> None:

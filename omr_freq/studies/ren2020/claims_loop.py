@@ -80,11 +80,6 @@ LOST_RULE = (
 )
 
 
-def _claim(**kw: object) -> Claim:
-
-    return Claim(**kw)  # type: ignore[arg-type]
-
-
 def _case_parts(case: str) -> tuple[str, str]:
     task, robot = case.split("-")
     return task, robot
@@ -403,7 +398,7 @@ def delay_margin_prediction() -> Claim:
         "differentiator: the realistic delay sweep's SESO + NPD point at 40 samples lies beyond "
         "it and is refused as linearly unstable."
     )
-    return _claim(
+    return Claim(
         id="delay-margin-prediction",
         source="omr_freq loop analysis (issue 13); realistic-robot delay sweep",
         statement="The delay margin of the sampled loop (kp 32, kd 5.02, wo = 5 rad/s, 10 ms) "

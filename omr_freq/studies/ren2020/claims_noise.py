@@ -81,10 +81,6 @@ LIGHT_DAMPING = 0.05
 CUTOFF_VARIANTS = (20.0, 60.0)
 
 
-def _claim(**kw: object) -> Claim:
-    return Claim(**kw)  # type: ignore[arg-type]
-
-
 def min_damping_ratio(loop_sys: ct.StateSpace) -> float:
     """Least damping ratio over the poles of a discrete loop (s = ln(z) / Ts).
 
@@ -174,7 +170,7 @@ def seso_noise_drawback() -> Claim:
     wf = SENSORS[p].velocity_filter_rad_s
     s4 = f"{p}_sec4_loop"
     zeta4 = m[f"min_damping_seso_{s4}"]
-    return _claim(
+    return Claim(
         id="seso-noise-drawback",
         source="Sec. 4.1 (Fig. 5 discussion); sensors of Sec. 5.1",
         statement="The lowest attenuation in the high frequency range leads to a poor "
@@ -315,7 +311,7 @@ def equal_noise_advantage() -> Claim:
         head += ": the others can afford a higher wo and overtake it on " + " and ".join(
             f"{g} ({', '.join(x.upper() for x in w)})" for g, w in others.items()
         )
-    return _claim(
+    return Claim(
         id="equal-noise-advantage",
         source="Sec. 3.1 advantages (1), (4); Remark 2; Sec. 4.1-4.2.1",
         statement="SESO accelerates the response, decreases the phase lag and alleviates the "

@@ -48,11 +48,6 @@ _TABLES = (("circle", PAPER_TABLE2), ("square", PAPER_TABLE3))
 _VARIANTS = ("measured", "estimated")
 
 
-def _claim(**kw: object) -> Claim:
-
-    return Claim(**kw)  # type: ignore[arg-type]
-
-
 @cache
 def _indices(
     trajectory: str, observer: str, controller: str, pd_on: str, seed: int
@@ -168,7 +163,7 @@ def tables_realistic_robot() -> Claim:
         verdict = "partly"
     else:
         verdict = "fails"
-    return _claim(
+    return Claim(
         id="tables-realistic-robot",
         source="Tables 2-3, Sec. 5.2 (experiments)",
         statement="On the real robot SESO + NPD tracks much better than TESO + LPD on every index "

@@ -73,11 +73,6 @@ CORNER_BAND_M = 0.002
 _CONTRIBUTES = 1.10
 
 
-def _claim(**kw: object) -> Claim:
-
-    return Claim(**kw)  # type: ignore[arg-type]
-
-
 def observer_transient(wo: float) -> float:
     """10/wo in s: the observers' start-up transient (see the module docstring)."""
     return 10.0 / wo
@@ -161,7 +156,7 @@ def fig6_no_posture_peaking() -> Claim:
         f"|e_f(0)| (effects {m['posture_error_effect_reso']:.2g} and "
         f"{m['posture_error_effect_seso']:.2g} N)."
     )
-    return _claim(
+    return Claim(
         id="fig6-no-posture-peaking",
         source="Fig. 6, Sec. 4.2.1 (case 1); Remark 2",
         statement="RESO and SESO completely eliminate the initial peaking caused by the initial "
@@ -209,7 +204,7 @@ def fig7_seso_almost_no_peaking() -> Claim:
         else f"Fails: max |e_f| / |e_f(0)| = {m['peak_over_initial_reso']:.2f} (RESO, needs > "
         f"1.1) and {m['peak_over_initial_seso']:.2f} (SESO, needs <= 1.05)."
     )
-    return _claim(
+    return Claim(
         id="fig7-seso-almost-no-peaking",
         source="Fig. 7, Sec. 4.2.1 (case 2)",
         statement="Once an initial velocity estimation error exists (0.2 m/s, with 0.2 m posture "
@@ -266,7 +261,7 @@ def fig6_7_faster_convergence() -> Claim:
         + (f" (not settled: {', '.join(unsettled)})" if unsettled else "")
         + "."
     )
-    return _claim(
+    return Claim(
         id="fig6-7-faster-convergence",
         source="Figs. 6-7, Sec. 4.2.1",
         statement="The convergence rate is greatly improved and the settling time greatly "
@@ -312,7 +307,7 @@ def fig8_accuracy_50pct() -> Claim:
         "steady_amplitude_seso": seso_ss,
     }
     holds = red > 50.0
-    return _claim(
+    return Claim(
         id="fig8-accuracy-50pct",
         source="Fig. 8, Sec. 4.2.2",
         statement="With f_x = 2 sin(t) N and zero initial errors, the maximum estimation error of "
@@ -419,7 +414,7 @@ def fig9_stochastic() -> Claim:
         + f": the {' and '.join(failing)} part is not borne out.",
         "fails": "Fails: after the observers' transient none of the three parts holds on any seed.",
     }[verdict]
-    return _claim(
+    return Claim(
         id="fig9-stochastic",
         source="Fig. 9, Sec. 4.2.3",
         statement="For d_x = 5 + 2 r(t) N (r standard normal), SESO's estimate is more consistent "
@@ -487,7 +482,7 @@ def theorem1_bound() -> Claim:
         + ", ".join(f"{c.case} {c.ratio_max:.4f} ({c.worst})" for c in checks if not c.holds)
         + "."
     )
-    return _claim(
+    return Claim(
         id="theorem1-bound",
         source="Theorem 1, Eq. (18), Sec. 3.3.1",
         statement="If |F_j'| <= f_hj, SESO's estimation errors are finally bounded by "
@@ -566,7 +561,7 @@ def theorem2_bound() -> Claim:
         if not holds
         else "Holds: the printed bound is not exceeded on any of the runs."
     )
-    return _claim(
+    return Claim(
         id="theorem2-bound",
         source="Theorem 2, Eqs. (21)-(32), Sec. 3.3.2",
         statement="If F' is bounded, every element of E = [e; e'] is finally bounded, |E_i| <= "
@@ -628,7 +623,7 @@ def _table(name: str, paper: dict[str, tuple[float, ...]], claim_id: str, source
     }[verdict]
     ratios = " / ".join(f"{measured[f'ratio_{k}']:.2f}" for k in _INDICES)
     paper_ratios = " / ".join(f"{measured[f'paper_ratio_{k}']:.2f}" for k in _INDICES)
-    return _claim(
+    return Claim(
         id=claim_id,
         source=source,
         statement="SESO + NPD tracks much better than TESO + LPD on every index (IAExy, IAEtheta, "
@@ -714,7 +709,7 @@ def npd_contribution() -> Claim:
         f"circle and {m['npd_share_geomean_square']:.3f} x on the square, below the 10 % that "
         "would make it a contribution; the improvement is SESO's.",
     }[verdict]
-    return _claim(
+    return Claim(
         id="npd-contribution",
         source="Sec. 5.2 (circle test), Remark 3",
         statement="The outperformance of the proposed design is due not only to SESO but also to "
@@ -779,7 +774,7 @@ def fig11_teso_initial_peaking() -> Claim:
         else f"Fails: early / later max |e_f,x| = {m['peak_over_later_teso']:.2f} (TESO, needs > "
         f"2) and {m['peak_over_later_seso']:.2f} (SESO, needs <= 1.5)."
     )
-    return _claim(
+    return Claim(
         id="fig11-teso-initial-peaking",
         source="Fig. 11(c), Sec. 5.2 (circle)",
         statement="With the 0.8 m initial posture estimation error in x, an evident initial "
@@ -864,7 +859,7 @@ def fig12_square_corners() -> Claim:
     unsettled = [
         f"{o.upper()}+{c.upper()} {int(measured[f'{o}_{c}_unsettled_n'])}" for o, c in pairs
     ]
-    return _claim(
+    return Claim(
         id="fig12-square-corners",
         source="Fig. 12, Sec. 5.2 (square)",
         statement="When the reference velocity changes suddenly at the corners of the square, "
