@@ -21,6 +21,7 @@ from pathlib import Path
 from omr_freq import __version__
 from omr_freq.errors import OmrFreqError
 from omr_freq.params import ALL_OBSERVERS, OBSERVERS, RIVALS, check_wo
+from omr_freq.threads import limit_blas_threads
 
 __all__ = ["build_parser", "main"]
 
@@ -2186,6 +2187,7 @@ _COMMANDS = {
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``omr-freq`` with ``argv`` (default ``sys.argv[1:]``); return the exit code."""
     parser = build_parser()
+    limit_blas_threads()  # a command's matrices are small (omr_freq.threads)
     try:
         args = parser.parse_args(argv)
         args.argv = list(sys.argv[1:] if argv is None else argv)  # what was asked, to repeat it

@@ -60,6 +60,7 @@ from omr_freq.studies.ren2020.sensitivity import REALISTIC, Sweep
 from omr_freq.studies.rivals.comparison import TRACKING_CASES
 from omr_freq.studies.rivals.results import RivalsResults, rivals
 from omr_freq.symbolic.derivation import derive, to_typst
+from omr_freq.threads import one_blas_thread
 
 __all__ = [
     "SHOWN_IN",
@@ -1778,6 +1779,7 @@ def _report_figures(
     return figs, td_captions
 
 
+@one_blas_thread
 def build_report(
     out: str | Path = "reports/omr_freq_report.pdf",
     wo: float | None = None,

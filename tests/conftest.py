@@ -13,6 +13,10 @@ import matplotlib.pyplot as plt
 import pytest
 
 from omr_freq.params import RobotParams
+from omr_freq.threads import limit_blas_threads
+
+# The suite's matrices are small: one BLAS thread, as the command line runs (omr_freq.threads).
+limit_blas_threads()
 
 
 @pytest.fixture

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from omr_freq.errors import CampaignError, CampaignInterrupted, OmrFreqError, ParameterError
+from omr_freq.threads import limit_blas_threads
 
 __all__ = [
     "RETRIES",
@@ -136,15 +137,16 @@ _POOL: dict[str, ProcessPoolExecutor] = {}  # the shared pool, made on first use
 _POOL_LOCK = threading.Lock()
 
 
-def _ignore_sigint() -> None:
+def _worker_init() -> None:
     # A Ctrl-C reaches the whole process group; the parent decides what happens to the workers.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    limit_blas_threads()  # the workers' matrices are small (omr_freq.threads)
 
 
 def _new_pool(workers: int) -> ProcessPoolExecutor:
-    """A process pool whose workers ignore SIGINT; forked on Linux when this process has one
-    thread (the workers inherit the loaded kernels and start in milliseconds), otherwise the
-    platform's default start method."""
+    """A process pool whose workers ignore SIGINT and use one BLAS thread; forked on Linux when
+    this process has one thread (the workers inherit the loaded kernels and start in
+    milliseconds), otherwise the platform's default start method."""
     ctx = None
     if (
         "fork" in multiprocessing.get_all_start_methods()
@@ -152,7 +154,7 @@ def _new_pool(workers: int) -> ProcessPoolExecutor:
         and sys.platform == "linux"
     ):
         ctx = multiprocessing.get_context("fork")
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint)
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
 
 
 def default_executor() -> ProcessPoolExecutor:

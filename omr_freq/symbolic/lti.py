@@ -12,7 +12,9 @@ compiled loop) should not pay for.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from functools import cache
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.linalg
@@ -95,10 +97,19 @@ def sympy_to_tf(
     )
 
 
+@cache
+def _numeric_matrix(m: sp.ImmutableMatrix, symbols: tuple[sp.Symbol, ...]) -> Callable[..., Any]:
+    """``m`` as a NumPy function of ``symbols`` (one lambdify per matrix, not a substitution per
+    call: the sampled loops and the rivals' sweeps evaluate the same realization thousands of
+    times)."""
+    return sp.lambdify(symbols, m, modules="numpy")
+
+
 def _matrix(m: sp.Matrix, subs: dict[sp.Symbol, float], what: str) -> np.ndarray:
-    numeric = m.subs(subs)
-    _check_numeric(numeric, what, set())
-    return np.array(numeric.tolist(), dtype=float)
+    _check_numeric(m, what, set(subs))
+    symbols = tuple(sorted(subs, key=str))
+    fn = _numeric_matrix(sp.ImmutableMatrix(m), symbols)
+    return np.array(fn(*(subs[x] for x in symbols)), dtype=float).reshape(m.shape)
 
 
 def _M(params: RobotParams | None, channel: Channel) -> float:

@@ -31,6 +31,7 @@ from omr_freq.studies.ren2020.claims_time import TIME_DOMAIN_CLAIM_IDS, TIME_DOM
 from omr_freq.studies.ren2020.design import PAPER_DESIGN, PAPER_WO, RobotDesign, resolve_design
 from omr_freq.symbolic.derivation import SYMBOLS, derive
 from omr_freq.symbolic.lti import disturbance_tf, error_ss
+from omr_freq.threads import one_blas_thread
 
 __all__ = [
     "CLAIM_IDS",
@@ -460,6 +461,7 @@ def _unstable_claim(claim_id: str, design: RobotDesign, exc: Exception) -> Claim
     )
 
 
+@one_blas_thread
 def evaluate_claims(
     wo: float | None = None,
     time_domain: bool = True,

@@ -26,6 +26,7 @@ from omr_freq.studies.rivals.comparison import (
     scorecard,
     tradeoff,
 )
+from omr_freq.threads import one_blas_thread
 
 __all__ = ["LINEAR", "RivalsResults", "rivals"]
 
@@ -64,6 +65,7 @@ class RivalsResults:
     claims: tuple[Claim, ...]
 
 
+@one_blas_thread
 def rivals(
     progress: Callable[[str], None] | None = None, design: RobotDesign = PAPER_DESIGN
 ) -> RivalsResults:

@@ -1,0 +1,23 @@
+"""omr_freq.threads: one BLAS thread inside the decorated entry points, the caller's limit back
+afterwards."""
+
+from __future__ import annotations
+
+from threadpoolctl import threadpool_info, threadpool_limits
+
+from omr_freq.threads import one_blas_thread
+
+
+def _blas_threads() -> set[int]:
+    return {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+
+
+def test_one_blas_thread_inside_and_restored_after() -> None:
+    @one_blas_thread
+    def inside() -> set[int]:
+        return _blas_threads()
+
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = _blas_threads()
+        assert inside() == {1}
+        assert _blas_threads() == before
