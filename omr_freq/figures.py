@@ -8,7 +8,9 @@ Each function takes a result object from :mod:`omr_freq.frequency`, draws on fre
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import os
+import sys
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +43,7 @@ __all__ = [
     "paired_differences",
     "phase_lag_reduction",
     "save",
+    "save_many",
     "sensitivity_sweeps",
     "simulation_overview",
     "step_comparison",
@@ -835,3 +838,43 @@ def save(fig: Figure, path: str | Path, name: str = "path") -> Path:
     with atomic_path(path, name) as tmp:
         fig.savefig(tmp, format=fmt, dpi=200 if fmt == "png" else None)
     return path
+
+
+def save_many(
+    figs: Mapping[str, Figure], directory: str | Path, suffix: str = "svg"
+) -> dict[str, Path]:
+    """Write every figure of ``figs`` to ``directory/KEY.SUFFIX``; returns the paths by key.
+
+    Drawing is most of a report's figure time (0.1-1 s per figure, in matplotlib) and each figure
+    is independent, so on Linux with more than one core a forked child draws every second figure
+    while this process draws the others (the child shares the figures without copying them). A
+    figure the child could not write is written again here, so its error is the one raised.
+    """
+    directory = Path(directory)
+    paths = {key: directory / f"{key}.{suffix}" for key in figs}
+    items = list(figs.items())
+    if len(items) < 2 or sys.platform != "linux" or (os.cpu_count() or 1) < 2:
+        for key, fig in items:
+            save(fig, paths[key])
+        return paths
+    theirs, ours = items[1::2], items[0::2]
+    pid = os.fork()
+    if pid == 0:  # the child: draw, then leave at once (no atexit handlers of the parent's)
+        code = 0
+        try:
+            for key, fig in theirs:
+                save(fig, paths[key])
+        except BaseException:  # the parent draws it again and raises its error
+            code = 1
+        finally:
+            os._exit(code)
+    try:
+        for key, fig in ours:
+            save(fig, paths[key])
+    finally:
+        _, status = os.waitpid(pid, 0)
+    if os.waitstatus_to_exitcode(status) != 0:
+        for key, fig in theirs:
+            if not paths[key].exists():
+                save(fig, paths[key])
+    return paths

@@ -33,6 +33,7 @@ from omr_freq.analysis.margins import LoopMargins
 from omr_freq.analysis.noise import EqualNoiseComparison, SensorModel
 from omr_freq.analysis.stability import THEOREM1_DERIVATION, THEOREM2_DERIVATION, BoundCheck
 from omr_freq.campaigns.montecarlo import CampaignResult
+from omr_freq.campaigns.runner import default_executor
 from omr_freq.errors import ReportError
 from omr_freq.io import atomic_path, check_writable
 from omr_freq.ledger import DIMENSIONLESS
@@ -1516,6 +1517,15 @@ def _rivals_figures(rv: RivalsResults) -> dict[str, Figure]:
     }
 
 
+def _rivals_chapter(design: RobotDesign, directory: Path) -> tuple[RivalsResults, dict[str, str]]:
+    """The rivals' results and their figures written to ``directory`` (file names by key): one
+    task, run by a pool worker alongside the rest of the report."""
+    rv = rivals(design=design)
+    saved = {key: figures.save(fig, directory / f"{key}.svg").name
+             for key, fig in _rivals_figures(rv).items()}  # fmt: skip
+    return rv, saved
+
+
 def _rivals_section(fig_paths: dict[str, str], rv: RivalsResults | None) -> str:
     """The chapter "The paper's rivals": frequency domain, peaking, the trade-off, the claims."""
     if rv is None:
@@ -1756,9 +1766,9 @@ def _report_figures(
     rr: RealRobotResults,
     mc: dict[str, CampaignResult],
     loop: LoopChapter,
-    rv: RivalsResults,
 ) -> tuple[dict[str, Figure], Captions]:
-    """Every figure of the report by key, and the time-domain figures' captions."""
+    """Every figure of the report by key but the rivals' (:func:`_rivals_chapter`), and the
+    time-domain figures' captions."""
     td_figs, td_captions = _time_domain_figures(td)
     rr_figs = _real_robot_figures(rr)
     mc_figs = {f"mc_{name}": figures.campaign_boxplots(r) for name, r in mc.items()}
@@ -1774,7 +1784,6 @@ def _report_figures(
             "sweep": figures.wo_sweep(sweep),
         }
         | _loop_figures(loop)
-        | _rivals_figures(rv)
     )
     return figs, td_captions
 
@@ -1815,50 +1824,41 @@ def build_report(
     design = resolve_design(wo, design)
     say = progress or (lambda _msg: None)
     params = design.robot
-    say("deriving and analysing the observers")
-    cmp = compare(design.wo, params=params)
-    sweep = sweep_wo(np.logspace(-1, 3, 25), params=params)
-    say("evaluating the claims ledger (simulates the time-domain scenarios)")
-    claims = evaluate_claims(progress=lambda cid: say(f"  claim {cid}"), design=design)
-    say("running the observer x controller matrix and the theorem checks")
-    td = experiments.time_domain(design)
-    say("discrete observers, the noise trade-off and the sampled-data robot")
-    rr = experiments.real_robot(design=design)
-    say("robustness campaigns (compiled loop)")
-    mc = experiments.robustness(progress=say, design=design)
-    mc_acc = experiments.campaign_accuracy(mc, _ACCURACY_RUNS)
-    say("loop margins, delay limits, choosing wo")
-    loop = loop_chapter(design)
-    rv = rivals(progress=say, design=design)
-    say("the two-link arm (its own scenarios)")
-    arm = arm_results()
-    say("drawing figures")
-    figs, td_captions = _report_figures(cmp, sweep, td, rr, mc, loop, rv)
     with tempfile.TemporaryDirectory(prefix="omr_freq_report_") as tmp:
         tmpdir = Path(tmp)
-        paths = {}
-        for key, fig in figs.items():
-            figures.save(fig, tmpdir / f"{key}.svg")
-            paths[key] = f"{key}.svg"
+        # The rivals' chapter is a third of the work and needs nothing else: a pool worker
+        # computes it and draws its figures while this process does the rest (the other worker
+        # takes the campaigns' chunks).
+        rv_future = default_executor().submit(_rivals_chapter, design, tmpdir)
+        say("deriving and analysing the observers")
+        cmp = compare(design.wo, params=params)
+        sweep = sweep_wo(np.logspace(-1, 3, 25), params=params)
+        say("evaluating the claims ledger (simulates the time-domain scenarios)")
+        claims = evaluate_claims(progress=lambda cid: say(f"  claim {cid}"), design=design)
+        say("running the observer x controller matrix and the theorem checks")
+        td = experiments.time_domain(design)
+        say("discrete observers, the noise trade-off and the sampled-data robot")
+        rr = experiments.real_robot(design=design)
+        say("robustness campaigns (compiled loop)")
+        mc = experiments.robustness(progress=say, design=design)
+        mc_acc = experiments.campaign_accuracy(mc, _ACCURACY_RUNS)
+        say("loop margins, delay limits, choosing wo")
+        loop = loop_chapter(design)
+        say("the two-link arm (its own scenarios)")
+        arm = arm_results()
+        say("drawing figures")
+        figs, td_captions = _report_figures(cmp, sweep, td, rr, mc, loop)
+        paths = {key: path.name for key, path in figures.save_many(figs, tmpdir).items()}
+        say("the paper's rivals (computed alongside, in a worker process)")
+        rv, rv_paths = rv_future.result()
         src = tmpdir / "report.typ"
         src.write_text(
             typst_source(
-                paths,
-                claims,
-                cmp,
-                params,
-                td,
-                rr,
-                mc,
-                td_captions,
-                mc_acc,
-                loop,
-                design,
-                rv,
-                arm,
+                paths | rv_paths, claims, cmp, params, td, rr, mc, td_captions, mc_acc, loop,
+                design, rv, arm,
             ),
             encoding="utf-8",
-        )
+        )  # fmt: skip
         say("compiling the PDF with typst")
         with atomic_path(out) as tmp_pdf:
             try:

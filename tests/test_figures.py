@@ -287,3 +287,33 @@ def test_peaking_inset(name):
     assert not figures.disturbance_estimates(runs, inset=False).axes[1].child_axes
     sinus = [run_scenario("sinusoid", o, "lpd") for o in figures.OBSERVER_ORDER]
     assert not figures.disturbance_estimates(sinus).axes[1].child_axes
+
+
+def _line_figure(k: int) -> Figure:
+    fig = Figure()
+    fig.add_subplot().plot([0, 1], [0, k], label=f"line {k}")
+    return fig
+
+
+class _Broken(matplotlib.artist.Artist):
+    def draw(self, renderer):
+        raise RuntimeError("this artist cannot be drawn")
+
+
+def test_save_many_writes_every_figure(tmp_path):
+    figs = {f"f{k}": _line_figure(k) for k in range(5)}
+    paths = figures.save_many(figs, tmp_path)
+    assert set(paths) == set(figs)
+    for key, path in paths.items():
+        assert path == tmp_path / f"{key}.svg"
+        text = path.read_text()
+        assert text.startswith("<?xml") and text.rstrip().endswith("</svg>")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f"{k}.svg" for k in figs)
+
+
+def test_save_many_raises_the_error_of_a_figure_the_child_drew(tmp_path):
+    figs = {f"f{k}": _line_figure(k) for k in range(4)}
+    figs["f1"].add_artist(_Broken())  # every second figure is the child's (on Linux)
+    with pytest.raises(RuntimeError, match="cannot be drawn"):
+        figures.save_many(figs, tmp_path)
+    assert not (tmp_path / "f1.svg").exists()
