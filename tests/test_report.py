@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import re
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 import typst
@@ -298,6 +299,12 @@ def test_failed_build_leaves_no_file(tmp_path, monkeypatch):
     monkeypatch.setattr(report.experiments, "robustness", lambda progress=None, design=None: {})
     monkeypatch.setattr(report, "_time_domain_figures", lambda td: ({}, ()))
     monkeypatch.setattr(report, "_real_robot_figures", lambda rr: {})
+    monkeypatch.setattr(report, "evaluate_claims", lambda progress=None, design=None: ())
+    monkeypatch.setattr(report, "loop_chapter", lambda design=None: None)
+    monkeypatch.setattr(report, "_loop_figures", lambda loop: {})
+    monkeypatch.setattr(report, "arm_results", lambda: None)
+    monkeypatch.setattr(report, "_rivals_chapter", lambda design, directory: (None, {}))
+    monkeypatch.setattr(report, "default_executor", lambda: ThreadPoolExecutor(1))  # this process
     with pytest.raises(ReportError, match="typst"):
         report.build_report(out)
     assert list(tmp_path.iterdir()) == [], "a failed build left files behind"
