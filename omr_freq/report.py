@@ -20,6 +20,7 @@ import subprocess
 import tempfile
 import textwrap
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import BrokenExecutor
 from pathlib import Path
 from types import MappingProxyType
 
@@ -1850,7 +1851,10 @@ def build_report(
         figs, td_captions = _report_figures(cmp, sweep, td, rr, mc, loop)
         paths = {key: path.name for key, path in figures.save_many(figs, tmpdir).items()}
         say("the paper's rivals (computed alongside, in a worker process)")
-        rv, rv_paths = rv_future.result()
+        try:
+            rv, rv_paths = rv_future.result()
+        except BrokenExecutor:  # the worker died (killed, out of memory): compute it here
+            rv, rv_paths = _rivals_chapter(design, tmpdir)
         src = tmpdir / "report.typ"
         src.write_text(
             typst_source(
