@@ -10,6 +10,9 @@ Cases (medians over repeats, every baseline run in this same process):
   the grid (x, y in m, theta in rad, as the targets state it: "max |q| error at most 1e-6 m")
   against
   the compiled loop at rtol 1e-10 (checked against solve_ivp at rtol 1e-10 as well);
+* methods_tried: the integrators tried against the compiled RK45 (Rodas4, ROS34PW2 with two
+  Jacobian policies; :mod:`methods_tried`), on the circle (SESO + NPD) and the square (TESO +
+  NPD), error against DOP853 at rtol 1e-10;
 * cold: a fresh interpreter to the first compiled result (compiled code from numba's cache);
 * montecarlo: 1000 runs of the 30 s circle with randomized parameters and initial conditions,
   both cores, and the accuracy of every one of those runs (each draw re-run on the grid at the
@@ -39,6 +42,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import control as ct  # noqa: E402
+from methods_tried import methods_tried, table  # noqa: E402
 
 from omr_freq.campaigns import montecarlo as mc  # noqa: E402
 from omr_freq.campaigns.runner import default_executor, worker_count  # noqa: E402
@@ -53,13 +57,22 @@ _DEFAULT = mc.Campaign(scenario("circle"))
 ENGINE_TOL = {"rtol": _DEFAULT.rtol, "atol": _DEFAULT.atol, "method": _DEFAULT.method}
 DOP853_TOL = {"rtol": 5e-7, "atol": 1e-9, "method": "DOP853"}  # the campaigns' first default
 MATCHED_TOL = {"rtol": 1e-7, "atol": 1e-9}  # solve_ivp/python-control tolerance for <= 1e-6 m
-TARGETS = {
-    "single_ratio_vs_interconnect": 1000.0,
-    "accuracy_m": 1e-6,
-    "cold_start_s": 1.5,
-    "montecarlo_runs_per_s": 2000.0,
-    "report_s": 60.0,
-}
+# The issues' targets: (value, where it comes from). The same measured figure can serve two.
+TARGET_SOURCES = {
+    "single_ratio_vs_interconnect": (1000.0, 'issue "One loop": "single circle run still at least '
+                                     '1000x" (a whole SimulationResult vs the interconnect)'),
+    "accuracy_m": (1e-6, 'issue "One loop": max |q| error at most 1e-6 m (single run and every '
+                   "Monte Carlo run, against DOP853 rtol 1e-10)"),
+    "cold_start_s": (1.5, 'issue "One loop": cold start, fresh process to the first result'),
+    "montecarlo_runs_per_s": (2445.0, 'issue "One loop": Monte Carlo "at least today\'s", 2445 '
+                              "runs/s measured before it"),
+    "montecarlo_vs_interconnect": (33000.0, 'issue "Campaigns at 10x": 10 x 3300 Monte Carlo '
+                                   "runs per interconnect-run time (runs/s x its median s)"),
+    "single_ratio_vs_interconnect_10x": (3000.0, 'issue "Campaigns at 10x": single run at least '
+                                         "3000x the interconnect"),
+    "report_s": (12.9, 'issue "One loop": the report in a third of the 38.8 s measured before it'),
+}  # fmt: skip
+TARGETS = {k: v for k, (v, _) in TARGET_SOURCES.items()}
 LOWER_IS_BETTER = ("accuracy_m", "cold_start_s", "report_s")
 
 
@@ -249,6 +262,7 @@ def main() -> int:
     rows = {(r["path"], r["note"]): r for r in s["rows"]}
     base = s["rows"][0]["median_s"]
     ivp = rows[("solve_ivp (backend scipy)", "DOP853 rtol 1e-7 atol 1e-9")]["median_s"]
+    tried = methods_tried(repeats=21)
     c = cold()
     m = montecarlo(base, ivp)
     rep = report()
@@ -258,6 +272,8 @@ def main() -> int:
         "accuracy_m": max(eng["max_q_error_m"], m["max_q_error_m_sampled"]),
         "cold_start_s": c["median_to_result_s"],
         "montecarlo_runs_per_s": m["runs_per_s"],
+        "montecarlo_vs_interconnect": m["speedup_vs_interconnect_default"],
+        "single_ratio_vs_interconnect_10x": eng["speedup_vs_interconnect_default"],
         "report_s": rep["wall_s"],
     }
     met = {
@@ -270,10 +286,12 @@ def main() -> int:
         "cpus": os.cpu_count(),
         "openblas_coretype": os.environ.get("OPENBLAS_CORETYPE"),
         "single": s,
+        "methods_tried": tried,
         "cold": c,
         "montecarlo": m,
         "report": rep,
         "targets": TARGETS,
+        "target_sources": {k: src for k, (_, src) in TARGET_SOURCES.items()},
         "measured": verdict,
         "met": met,
         "bench_seconds": time.perf_counter() - t_start,
@@ -293,6 +311,8 @@ def main() -> int:
         print(f"{r['path']:32} {r['note']:27} {r['median_s'] * 1e3:8.3f}ms "
               f"{r['min_s'] * 1e3:7.3f}ms {r['speedup_vs_interconnect_default']:9.0f} "
               f"{r['speedup_min_vs_min']:6.0f} {err:>9}")  # fmt: skip
+    print(f"methods tried: {tried['case']}; accuracy vs {tried['reference']}")
+    print("\n".join(table(tried)))
     print(f"cold start: {c['median_to_result_s']:.2f} s to the first result, "
           f"{c['median_wall_s']:.2f} s to exit (imports {c['median_import_s']:.2f} s, "
           f"first run {c['median_first_run_s'] * 1e3:.1f} ms; python-control import alone "
@@ -305,7 +325,8 @@ def main() -> int:
     print("scaling: " + ", ".join(f"{r['runs']} runs {r['median_s']:.3f} s" for r in m["scaling"]))
     print(f"report: {rep['wall_s']:.1f} s for the whole omr-freq report (one run)")
     for k, v in verdict.items():
-        print(f"target {k}: {v:.4g} (target {TARGETS[k]:g}) -> {'met' if met[k] else 'NOT met'}")
+        print(f"target {k}: {v:.4g} (target {TARGETS[k]:g}) -> {'met' if met[k] else 'NOT met'}; "
+              f"{TARGET_SOURCES[k][1]}")  # fmt: skip
     print(f"wrote {reports / 'benchmarks.json'} in {out['bench_seconds']:.0f} s")
     return 0
 
