@@ -199,10 +199,49 @@ def check_positive(name: str, value: object, unit: str = "", allow_zero: bool = 
     return fvalue
 
 
-def check_choice(name: str, value: object, choices: Iterable[str]) -> str:
-    """Return ``value`` if it is one of ``choices``, else raise a :class:`ParameterError`."""
+def check_choice(
+    name: str, value: object, choices: Iterable[str], *, ignore_case: bool = False
+) -> str:
+    """Return ``value`` if it is one of ``choices``, else raise a :class:`ParameterError`.
+
+    Parameters
+    ----------
+    name
+        The argument's name, shown in backticks in the message.
+    value
+        The value to check.
+    choices
+        The accepted values.
+    ignore_case
+        Also accept a string that equals one choice ignoring case (``"TESO"`` for ``"teso"``)
+        and return that choice, the canonical spelling: callers store the returned value. An
+        exact match always wins; a value that matches several choices only ignoring case
+        (``"TS"`` among ``"Ts"`` and ``"ts"``) is refused as ambiguous.
+
+    Returns
+    -------
+    str
+        ``value`` as a string, or with ``ignore_case`` the choice it matched.
+
+    Raises
+    ------
+    ParameterError
+        If ``value`` is none of ``choices`` (the message lists them), or matches several of them
+        ignoring case.
+    """
     options = tuple(choices)
-    if value not in options:
-        listed = ", ".join(repr(c) for c in options)
-        raise ParameterError(f"`{name}` must be one of {listed}, got {value!r}")
-    return str(value)
+    if value in options:
+        return str(value)
+    listed = ", ".join(repr(c) for c in options)
+    if ignore_case and isinstance(value, str):
+        folded = value.casefold()
+        matches = [c for c in options if isinstance(c, str) and c.casefold() == folded]
+        if len(matches) == 1:
+            return matches[0]
+        if matches:
+            raise ParameterError(
+                f"`{name}` = {value!r} is ambiguous: it matches "
+                f"{', '.join(repr(c) for c in matches)} ignoring case; spell one exactly"
+            )
+        raise ParameterError(f"`{name}` must be one of {listed} (any case), got {value!r}")
+    raise ParameterError(f"`{name}` must be one of {listed}, got {value!r}")

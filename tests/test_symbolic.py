@@ -315,7 +315,21 @@ def test_robot_dynamics_cached() -> None:
     assert derive_robot_dynamics() is derive_robot_dynamics(), "derive_robot_dynamics recomputes"
 
 
-@pytest.mark.parametrize("bad", ["xeso", "TESO", "", None, 3])
+@pytest.mark.parametrize("spelled", ["TESO", "Teso", "tEsO"])
+def test_derive_name_any_case(spelled: str) -> None:
+    """Any spelling of a name is the canonical derivation (the cached one, named in lower case)."""
+    d = derive(spelled)
+    assert d is derive("teso"), f"derive({spelled!r}) is not derive('teso')"
+    assert d.name == "teso", f"derive({spelled!r}).name = {d.name!r}"
+    assert derive("GESO", extended_order=2) is derive("geso", extended_order=2)
+
+
+@pytest.mark.parametrize("bad", ["xeso", "TESOX", "", None, 3])
 def test_unknown_observer(bad: object) -> None:
     with pytest.raises(ParameterError, match=r"`observer` must be one of 'teso', 'reso', 'seso'"):
         derive(bad)  # type: ignore[arg-type]
+
+
+def test_non_lti_rival_refused_in_any_case() -> None:
+    with pytest.raises(ParameterError, match="not linear time-invariant"):
+        derive("TVGESO")

@@ -226,7 +226,7 @@ def _loop_break(
     delay_samples: object,
     sensors: Sensors | None,
 ) -> tuple[F64, F64, F64]:
-    name: ObserverName = check_choice("observer", observer, OBSERVERS)  # type: ignore[assignment]
+    name: ObserverName = check_choice("observer", observer, OBSERVERS, ignore_case=True)  # type: ignore[assignment]
     arm = isinstance(params, ArmParams)
     ch: Channel = check_choice("channel", channel, ARM_CHANNELS if arm else CHANNELS)  # type: ignore[assignment]
     wo_f = check_wo(wo)
@@ -251,7 +251,7 @@ def _loop_break(
                 "sample to delay by)"
             )
         return _continuous_break(name, wo_f, kp_f, kd_f, p, ch, sensors)
-    design_s: Design = check_choice("design", design, DESIGNS)  # type: ignore[assignment]
+    design_s: Design = check_choice("design", design, DESIGNS, ignore_case=True)  # type: ignore[assignment]
     return _sampled_break(name, wo_f, kp_f, kd_f, p, ch, check_Ts(Ts), design_s, d, sensors)
 
 

@@ -416,7 +416,7 @@ def noise_loop(
     sensor = SensorModel() if sensor is None else sensor
     if not isinstance(sensor, SensorModel):
         raise ParameterError(f"`sensor` must be a SensorModel, got {type(sensor).__name__}")
-    check_choice("observer", observer, OBSERVERS)
+    observer = check_choice("observer", observer, OBSERVERS, ignore_case=True)  # type: ignore[assignment]
     wo = check_wo(wo)
     Kp, Kd = _check_gain("Kp", Kp), _check_gain("Kd", Kd)
     check_choice("channel", channel, CHANNELS)
@@ -808,7 +808,7 @@ def equal_noise_comparison(
         Frequencies in rad/s for the phase comparison (below pi/Ts).
     """
     sensor = SensorModel() if sensor is None else sensor
-    check_choice("reference", reference, OBSERVERS)
+    reference = check_choice("reference", reference, OBSERVERS, ignore_case=True)  # type: ignore[assignment]
     check_choice("criterion", criterion, CRITERIA)
     check_choice("design", design, DESIGNS)
     Ts = check_Ts(Ts)

@@ -162,7 +162,7 @@ def equivalent_pid(observer: str) -> EquivalentPID:
         If a derived identity does not hold (the feedforward is not M s^2, or a decomposition
         does not reproduce C(s)); it would mean the derivation is wrong, so nothing is returned.
     """
-    check_choice("observer", observer, OBSERVERS)
+    observer = check_choice("observer", observer, OBSERVERS, ignore_case=True)  # type: ignore[assignment]
     d = derive(observer)
     G_y, G_tau = d.measurement_tf_wo, d.input_tf_wo
     k = d.plant_order

@@ -304,7 +304,7 @@ def _point(
 
 
 def _check_common(observer: object, Ts: object, noise_mm: object) -> tuple[str, float, float]:
-    name = check_choice("observer", observer, OBSERVERS)
+    name = check_choice("observer", observer, OBSERVERS, ignore_case=True)
     Ts_f = check_Ts(Ts)
     if VELOCITY_CUTOFF >= math.pi / Ts_f:
         raise ParameterError(

@@ -283,7 +283,7 @@ def make_controller(spec: str | Controller, lpd_default: LPD = LPD_SIMULATION) -
             f"`controller` must be one of {', '.join(map(repr, CONTROLLERS))} or an LPD/NPD "
             f"instance, got {spec!r}"
         )
-    check_choice("controller", spec, CONTROLLERS)
+    spec = check_choice("controller", spec, CONTROLLERS, ignore_case=True)
     return {
         "lpd": lpd_default,
         "lpd-sim": LPD_SIMULATION,

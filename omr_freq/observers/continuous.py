@@ -49,7 +49,7 @@ __all__ = ["Observer", "derivation_key", "observer_order"]
 def derivation_key(name: str, tuning: ObserverTuning | None) -> tuple[str, ObserverTuning | None]:
     """The derivation an observer uses: its linear base and the one tuning field that keys it
     (so that, say, a changed fal exponent does not make geso derive again)."""
-    base = linear_base(check_choice("observer", name, ALL_OBSERVERS))
+    base = linear_base(check_choice("observer", name, ALL_OBSERVERS, ignore_case=True))
     if tuning is None or base not in ("geso", "cascade"):
         return base, None
     if base == "geso":
@@ -162,7 +162,10 @@ class Observer:
     tuning: ObserverTuning = field(default_factory=ObserverTuning)
 
     def __post_init__(self) -> None:
-        check_choice("observer", self.name, ALL_OBSERVERS)
+        # Any case is accepted; the canonical lower-case name is what is stored.
+        object.__setattr__(
+            self, "name", check_choice("observer", self.name, ALL_OBSERVERS, ignore_case=True)
+        )
         if not isinstance(self.tuning, ObserverTuning):
             raise ParameterError(
                 f"`tuning` must be an ObserverTuning, got {type(self.tuning).__name__}"

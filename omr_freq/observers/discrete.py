@@ -102,7 +102,7 @@ _t = sp.Symbol("t", nonnegative=True)
 
 
 def _check_observer(observer: object) -> ObserverName:
-    return check_choice("observer", observer, LINEAR_OBSERVERS)  # type: ignore[return-value]
+    return check_choice("observer", observer, LINEAR_OBSERVERS, ignore_case=True)  # type: ignore[return-value]
 
 
 def _keyed(observer: object, tuning: ObserverTuning | None) -> tuple[str, ObserverTuning | None]:
@@ -329,7 +329,7 @@ def discretize(
     observer, tuning = _keyed(observer, tuning)
     wo = check_wo(wo)
     Ts = check_Ts(Ts)
-    check_choice("method", method, METHODS)
+    method = check_choice("method", method, METHODS, ignore_case=True)  # type: ignore[assignment]
     check_choice("channel", channel, ARM_CHANNELS if isinstance(params, ArmParams) else CHANNELS)
     cont = observer_ss(observer, wo, params, channel, tuning)
     A, B, C, D = (np.asarray(mat, dtype=float) for mat in (cont.A, cont.B, cont.C, cont.D))
@@ -553,7 +553,7 @@ def discrete_design(
     observer, tuning = _keyed(observer, tuning)
     wo = check_wo(wo)
     Ts = check_Ts(Ts)
-    check_choice("form", form, FORMS)
+    form = check_choice("form", form, FORMS, ignore_case=True)  # type: ignore[assignment]
     check_choice("channel", channel, ARM_CHANNELS if isinstance(params, ArmParams) else CHANNELS)
     _refuse_direct(observer, form)
     M_j = (params or RobotParams()).M_channel(channel)
@@ -616,7 +616,7 @@ def discrete_observer(
 ) -> DiscreteObserver:
     """:func:`discretize` for ``"zoh"``, ``"euler"``, ``"tustin"``; :func:`discrete_design` for
     ``"current"``, ``"predictive"`` (``tuning``: geso's extended order, the cascade's ratio)."""
-    check_choice("design", design, DESIGNS)
+    design = check_choice("design", design, DESIGNS, ignore_case=True)  # type: ignore[assignment]
     if design in METHODS:
         return discretize(
             observer, wo, Ts, design, params, channel,  # type: ignore[arg-type]

@@ -291,13 +291,14 @@ def _cascade_spec(ratio: sp.Rational) -> ObserverSpec:
 
 
 def _check_linear(name: object) -> str:
-    if name in RIVALS and name not in LINEAR_OBSERVERS:
+    key = name.casefold() if isinstance(name, str) else name
+    if key in RIVALS and key not in LINEAR_OBSERVERS:
         raise ParameterError(
             f"`observer` {name!r} is not linear time-invariant (tvgeso: time-varying gains; "
             "faleso: nonlinear fal corrections), so it has no derivation of its own; its "
             "structure and its LTI analysis at the final bandwidth are TESO's: use 'teso'"
         )
-    return check_choice("observer", name, LINEAR_OBSERVERS)
+    return check_choice("observer", name, LINEAR_OBSERVERS, ignore_case=True)
 
 
 def _tuned(
@@ -639,6 +640,7 @@ def _plant_tf(spec: ObserverSpec) -> tuple[sp.Expr, sp.Expr, int]:
 def derive_for(name: str, tuning: object | None = None) -> Derivation:
     """:func:`derive` of ``name`` keyed by an :class:`~omr_freq.observers.tuning.ObserverTuning`
     (its ``extended_order`` for geso, ``cascade_ratio`` for the cascade; ignored otherwise)."""
+    name = _check_linear(name)
     if tuning is None or name not in ("geso", "cascade"):
         return derive(name)
     if name == "geso":

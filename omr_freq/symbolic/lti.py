@@ -225,7 +225,7 @@ def observer_ss_mimo(
 
     Inputs [y_x, y_y, y_theta, tau_x, tau_y, tau_theta], outputs [F^_x, F^_y, F^_theta].
     """
-    check_choice("observer", observer, LINEAR_OBSERVERS)
+    observer = check_choice("observer", observer, LINEAR_OBSERVERS, ignore_case=True)  # type: ignore[assignment]
     parts = [observer_ss(observer, wo, params, c, tuning) for c in CHANNELS]
     A = scipy.linalg.block_diag(*(p.A for p in parts))
     B_y = scipy.linalg.block_diag(*(p.B[:, :1] for p in parts))

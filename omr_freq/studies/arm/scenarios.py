@@ -120,7 +120,7 @@ class ArmScenario:
 
     def controller(self, name: str) -> LPD | NPD:
         """``"lpd"`` (kp = wc^2, kd = 2 wc) or ``"npd"`` (Eq. 10 at wc)."""
-        check_choice("controller", name, ("lpd", "npd"))
+        name = check_choice("controller", name, ("lpd", "npd"), ignore_case=True)
         if name == "lpd":
             return LPD(self.wc**2, 2.0 * self.wc)
         return NPD(wc=self.wc)
@@ -150,8 +150,7 @@ ARM_SCENARIO_NAMES: tuple[str, ...] = tuple(ARM_SCENARIOS)
 
 def arm_scenario(name: str) -> ArmScenario:
     """The registered arm scenario ``name``."""
-    check_choice("scenario", name, ARM_SCENARIO_NAMES)
-    return ARM_SCENARIOS[name]
+    return ARM_SCENARIOS[check_choice("scenario", name, ARM_SCENARIO_NAMES, ignore_case=True)]
 
 
 def arm_loop(
@@ -177,7 +176,7 @@ def arm_loop(
         Initial estimates passed to :meth:`ArmScenario.observer`.
     """
     if isinstance(observer, str):
-        check_choice("observer", observer, ALL_OBSERVERS)
+        observer = check_choice("observer", observer, ALL_OBSERVERS, ignore_case=True)
         observer = sc.observer(observer, nominal, **estimates)
     ctrl = sc.controller(controller) if isinstance(controller, str) else controller
     return Loop(observer, ctrl, sc.reference, sc.duration, q0=sc.q0, q_dot0=sc.q_dot0,

@@ -186,7 +186,7 @@ class Scenario:
     ) -> Observer:
         """Observer ``name`` (the paper's three or a rival, with ``tuning``: default its
         defaults) with this scenario's bandwidth and initial estimates."""
-        check_choice("observer", name, ALL_OBSERVERS)
+        name = check_choice("observer", name, ALL_OBSERVERS, ignore_case=True)  # type: ignore[assignment]
         return Observer(
             name,
             wo=self.wo,
@@ -307,9 +307,8 @@ SCENARIO_NAMES: tuple[str, ...] = tuple(SCENARIOS)
 
 
 def scenario(name: str) -> Scenario:
-    """The scenario called ``name`` (see :data:`SCENARIO_NAMES`)."""
-    check_choice("scenario", name, SCENARIO_NAMES)
-    return SCENARIOS[name]
+    """The scenario called ``name`` (see :data:`SCENARIO_NAMES`; any case)."""
+    return SCENARIOS[check_choice("scenario", name, SCENARIO_NAMES, ignore_case=True)]
 
 
 def run(
@@ -420,9 +419,9 @@ def run_scenario(
     ParameterError
         Unknown scenario, observer or controller.
     """
-    check_choice("scenario", name, SCENARIO_NAMES)
+    name = check_choice("scenario", name, SCENARIO_NAMES, ignore_case=True)
     if observer is not None:
-        check_choice("observer", observer, OBSERVERS)
+        observer = check_choice("observer", observer, OBSERVERS, ignore_case=True)  # type: ignore[assignment]
     if controller is not None:
         make_controller(controller)  # validate before caching
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)):

@@ -251,7 +251,7 @@ def run_real(
     -------
     omr_freq.sampled.SampledResult
     """
-    check_choice("scenario", scenario_name, SCENARIO_NAMES)
+    scenario_name = check_choice("scenario", scenario_name, SCENARIO_NAMES, ignore_case=True)
     sc = get_scenario(scenario_name)
     robot = sc.model == "robot"
     if not robot:
@@ -330,7 +330,7 @@ def real_loop(
     if isinstance(scenario_name, Scenario):  # a scenario of the user's (robot file, knobs)
         sc = scenario_name
     else:
-        check_choice("scenario", scenario_name, SCENARIO_NAMES)
+        scenario_name = check_choice("scenario", scenario_name, SCENARIO_NAMES, ignore_case=True)
         sc = get_scenario(scenario_name)
     sc = sc.with_seed(config.seed) if sc.seeded else sc
     robot = sc.model == "robot"
@@ -503,7 +503,7 @@ def sweep(
     """
     check_choice("parameter", parameter, SWEEP_PARAMETERS)
     if not isinstance(scenario, Scenario):
-        check_choice("scenario", scenario, SCENARIO_NAMES)
+        scenario = check_choice("scenario", scenario, SCENARIO_NAMES, ignore_case=True)
     sc = scenario if isinstance(scenario, Scenario) else get_scenario(scenario)
     if not isinstance(base, RealConfig):
         raise ParameterError(f"`base` must be a RealConfig, got {base!r}")

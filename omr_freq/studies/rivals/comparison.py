@@ -124,7 +124,7 @@ def observer_for(
 ) -> Observer:
     """Observer ``name`` at bandwidth ``wo`` with the scenario's initial estimates and channels
     (and the design's robot as its nominal model)."""
-    check_choice("observer", name, ALL_OBSERVERS)
+    name = check_choice("observer", name, ALL_OBSERVERS, ignore_case=True)
     base = _scenario(scenario_name, design).observer("teso")
     return replace(base, name=name, wo=check_wo(wo), tuning=tuning or ObserverTuning())
 
@@ -145,7 +145,7 @@ def noise_std(
     UnstableLoopError
         The 10 ms loop is unstable at this bandwidth.
     """
-    check_choice("observer", name, ALL_OBSERVERS)
+    name = check_choice("observer", name, ALL_OBSERVERS, ignore_case=True)
     return _noise_std(name, check_wo(wo), tuning or ObserverTuning(), int(seed), design)
 
 
@@ -279,7 +279,7 @@ def measure(
 ) -> RivalPoint:
     """Noise, peaking and lag of observer ``name`` at bandwidth ``wo`` (cached per process);
     ``design``: the robot and LPD gains of the loops (default the paper's)."""
-    check_choice("observer", name, ALL_OBSERVERS)
+    name = check_choice("observer", name, ALL_OBSERVERS, ignore_case=True)
     return _measure(name, check_wo(wo), tuning or ObserverTuning(), design)
 
 
@@ -345,7 +345,7 @@ def scorecard(
     posture and velocity errors, the steady error amplitude against Fig. 8's sine, the RMS of
     F^ - F against Fig. 9's stochastic disturbance (seed 0, from t = 10/wo), the F^ noise at rest
     with the realistic sensors, and IAE_xy of each tracking case."""
-    check_choice("observer", name, ALL_OBSERVERS)
+    name = check_choice("observer", name, ALL_OBSERVERS, ignore_case=True)
     wo = check_wo(wo)
     posture = _scenario("peaking-posture", design)
     r6 = run(posture, observer_for(posture.name, name, wo, tuning, design=design), "lpd")
@@ -493,9 +493,7 @@ def tradeoff(
 ) -> TradeOff:
     """Sweep each observer over ``wos`` (rad/s, increasing): noise, peak and lag at each, on
     the design's robot with its LPD gains."""
-    names = tuple(observers)
-    for n in names:
-        check_choice("observers", n, ALL_OBSERVERS)
+    names = tuple(check_choice("observers", n, ALL_OBSERVERS, ignore_case=True) for n in observers)
     grid = tuple(check_wo(w) for w in wos)
     if len(grid) < 2 or any(b <= a for a, b in itertools.pairwise(grid)):
         raise ParameterError(f"`wos` must be at least two increasing bandwidths, got {grid}")
