@@ -629,14 +629,28 @@ def _frequency_table(cmp: FrequencyComparison) -> str:
             f"{r.hf_phase_limit_deg:g}",
             f"{r.phase_at(10 * cmp.wo):.2f}", _num(r.step.rise_time, 4),
             _num(r.step.settling_time, 4), f"{r.step.overshoot_pct:.2f}",
-            f"{_num(r.noise_hf_gain, 4)} {r.noise_unit}",
+            *_noise_gain_cells(r.noise_hf_gain, r.noise_unit),
         ])  # fmt: skip
     return _table(
         ["observer", "-3 dB bandwidth (rad/s)", "HF slope (dB/dec)", "HF phase limit (deg)",
          f"phase at {10 * cmp.wo:g} rad/s (deg)", "rise 10-90 % (s)", "settling 2 % (s)",
-         "overshoot (%)", "noise gain at 100 wo"],
+         "overshoot (%)",
+         *(f"noise gain |F^/{y}| at 100 wo ({u})" for y, u in _NOISE_GAIN_COLUMNS)],
         rows,
     )  # fmt: skip
+
+
+#: The noise gain's two columns, one unit each: F^ per metre of posture noise (TESO measures q)
+#: and per metre per second of velocity noise (RESO and SESO measure q').
+_NOISE_GAIN_COLUMNS: tuple[tuple[str, str], ...] = (("q", "N/m"), ("q'", "N s/m"))
+
+
+def _noise_gain_cells(gain: float, unit: str) -> list[str]:
+    """The noise gain in the column of its unit, an en dash in the other."""
+    units = [u for _, u in _NOISE_GAIN_COLUMNS]
+    if unit not in units:
+        raise ReportError(f"a noise gain in {unit!r} has no column (the columns: {units})")
+    return [_num(gain, 4) if u == unit else "–" for u in units]
 
 
 def _scenario_table() -> str:
@@ -679,6 +693,23 @@ def _matrix_table(runs: dict[tuple[str, str, str], SimulationResult]) -> str:
                   rows)  # fmt: skip
 
 
+def _quantity_unit(quantity: str) -> str:
+    """The SI unit of a bounded quantity of :class:`~omr_freq.analysis.stability.BoundCheck`:
+    ``"x~1_x"``, ``"e_y"`` -> m, ``"x~2_x"``, ``"e'_y"`` -> m/s; rad and rad/s on theta and
+    the arm's joints.
+
+    Raises
+    ------
+    ReportError
+        A quantity whose unit is not known (a new bound needs its unit here).
+    """
+    kind, sep, channel = quantity.partition("_")
+    if not sep or kind not in ("x~1", "x~2", "e", "e'"):
+        raise ReportError(f"no unit is known for the bounded quantity {quantity!r}")
+    base = "rad" if channel in ("theta", "q1", "q2") else "m"
+    return f"{base}/s" if kind in ("x~2", "e'") else base
+
+
 def _bounds_table(checks: Sequence[BoundCheck]) -> str:
     rows = []
     for c in checks:
@@ -687,8 +718,10 @@ def _bounds_table(checks: Sequence[BoundCheck]) -> str:
         ]
         k = int(np.argmax(ratios))
         verdict = "holds" if ratios[k] <= 1 + c.tolerance else "fails"
+        q = c.quantities[k]  # the unit in the row: observed and bound are in q's unit
         rows.append([
-            _s(c.theorem), _s(c.case), _tx(c.quantities[k]), _s(_num(c.observed[k], 4)),
+            _s(c.theorem), _s(c.case), _tx(f"{q} ({_quantity_unit(q)})"),
+            _s(_num(c.observed[k], 4)),
             _s(_num(c.bound[k], 4)), _s(f"{ratios[k]:.3f}"), _verdict_mark(verdict),
         ])  # fmt: skip
     return (
@@ -1356,6 +1389,11 @@ which is what a noise limit charges it for.
 """
 
 
+def _pid_table(rows: list[list[str]]) -> str:
+    """The equivalent PID's gains, each column in its unit."""
+    return _table(["observer", "Ki (N/(m·s))", "Kp (N/m)", "Kd (N s/m)", "F_o (s)"], rows, raw=True)
+
+
 def _loop_pid_part(ch: LoopChapter) -> str:
     from omr_freq.analysis.pid import equivalent_pid
 
@@ -1377,10 +1415,9 @@ $F_o = 1$:
 $ C_"SESO" (s) = {to_typst(seso.feedback)}, quad K_i = {to_typst(seso.Ki)},
   K_p = {to_typst(seso.Kp)}, K_d = {to_typst(seso.Kd)}, $
 an ideal PID (with the velocity measured, its derivative term needs no filter). `omr-freq tf seso
---pid` prints the forms; at $omega_o$ = {ch.wo:g}, $k_p$ = {ch.kp:g}, $k_d$ = {ch.kd:g} and $M_x$
-(N/(m s), N/m, N s/m):
+--pid` prints the forms; at $omega_o$ = {ch.wo:g}, $k_p$ = {ch.kp:g}, $k_d$ = {ch.kd:g} and $M_x$:
 #[#set text(size: 8pt)
-{_table(["observer", "Ki", "Kp", "Kd", "F_o (s)"], rows, raw=True)}]
+{_pid_table(rows)}]
 `omr-freq export-c` writes the chosen discrete observer as a self-contained C99 header (the tests
 compile it and hold it to the Python observer to 1e-9 N, and TESO's current form to pyadrc's).
 """

@@ -386,3 +386,111 @@ def test_report_reads_like_a_paper(built):
     rows = re.findall(r'\[#"([A-Za-z0-9_]+)"\], \[([^\]]*)\], \[([^\]]*)\]', source)
     assert len(rows) >= sum(len(c.measured) for c in claims), "the ledger's rows are in the source"
     assert all(unit.strip() for _, _, unit in rows), "every measured value has a unit"
+
+
+# --- one unit per column (issue 16) --------------------------------------------------------------
+
+
+def _cells(line: str) -> list[str]:
+    """The top-level ``[...]`` cells of one typst table line, as plain text (math and strings
+    unwrapped)."""
+    out, depth, cur = [], 0, ""
+    for ch in line:
+        if ch == "[":
+            depth += 1
+            if depth == 1:
+                cur = ""
+                continue
+        elif ch == "]":
+            depth -= 1
+            if depth == 0:
+                out.append(re.sub(r'#"|"|\$', "", cur).replace("\\/", "/"))
+                continue
+        if depth >= 1:
+            cur += ch
+    return out
+
+
+def _parsed(table: str) -> tuple[list[str], list[list[str]]]:
+    lines = [ln.strip() for ln in table.splitlines()]
+    header = _cells(next(ln for ln in lines if ln.startswith("table.header(")))
+    rows = [_cells(ln) for ln in lines if ln.startswith("[") and not ln.startswith("table")]
+    return header, [r for r in rows if len(r) == len(header)]
+
+
+_UNIT = re.compile(r"\(([^()]*(?:\([^()]*\))?[^()]*)\)$")
+_NUMBER = re.compile(r"-?\d+(?:\.\d+)?(?:e[-+]?\d+)?|–")
+
+
+def _numeric_columns(header: list[str], rows: list[list[str]]) -> list[int]:
+    return [j for j in range(len(header)) if all(_NUMBER.fullmatch(r[j]) for r in rows)]
+
+
+def test_frequency_table_has_one_unit_per_column(cmp):
+    header, rows = _parsed(report._frequency_table(cmp))
+    assert len(rows) == len(cmp.observers), f"rows: {rows}"
+    numeric = _numeric_columns(header, rows)
+    assert len(numeric) == len(header) - 1, f"non-numeric columns in {header} / {rows}"
+    for j in numeric:  # the unit in the heading, a bare number in every cell
+        assert _UNIT.search(header[j]), f"column {header[j]!r} names no unit"
+    units = {_UNIT.search(header[j]).group(1) for j in numeric}  # type: ignore[union-attr]
+    assert {"N/m", "N s/m"} <= units, f"the noise gain's two units are not columns: {units}"
+    for r in rows:  # each observer's noise gain in exactly one of the two columns
+        gains = [r[j] for j in numeric if "noise gain" in header[j]]
+        assert sorted(g == "–" for g in gains) == [False, True], f"{r[0]}: {gains}"
+
+
+def test_noise_gain_of_an_unknown_unit_is_refused():
+    with pytest.raises(ReportError, match="'N' has no column"):
+        report._noise_gain_cells(1.0, "N")
+
+
+def test_bounds_table_gives_each_row_its_unit():
+    from omr_freq.analysis.stability import BoundCheck
+
+    win = ((0.0, 1.0),) * 2
+    checks = [
+        BoundCheck("theorem1", "a", ("x~1_x", "x~2_x"), (1.0, 2.0), (0.5, 3.0), win),  # m/s
+        BoundCheck("theorem2", "b", ("e_theta", "e'_theta"), (1.0, 2.0), (0.9, 1.0), win),  # rad
+        BoundCheck("derived", "c", ("e_x", "e'_x"), (1.0, 2.0), (0.9, 1.0), win),  # m
+    ]
+    header, rows = _parsed(report._bounds_table(checks))
+    numeric = _numeric_columns(header, rows)
+    assert [header[j] for j in numeric] == ["observed", "bound", "ratio"], header
+    for j in numeric:  # no unit in the heading: each row says its own
+        assert not _UNIT.search(header[j]), f"column {header[j]!r} carries a unit"
+    q = header.index("worst quantity")
+    assert [_UNIT.search(r[q]).group(1) for r in rows] == ["m/s", "rad", "m"], rows  # type: ignore[union-attr]
+
+
+@pytest.mark.parametrize(
+    "quantity, unit",
+    [
+        ("x~1_x", "m"),
+        ("x~2_y", "m/s"),
+        ("e_theta", "rad"),
+        ("e'_theta", "rad/s"),
+        ("e'_q2", "rad/s"),
+    ],
+)
+def test_quantity_unit(quantity, unit):
+    assert report._quantity_unit(quantity) == unit
+
+
+def test_quantity_of_no_known_unit_is_refused():
+    with pytest.raises(ReportError, match="no unit is known for the bounded quantity 'F_x'"):
+        report._quantity_unit("F_x")
+
+
+def test_pid_table_has_one_unit_per_column():
+    header, _ = _parsed(report._pid_table([["TESO", "1", "2", "3", "1"]]))
+    assert [_UNIT.search(h).group(1) for h in header[1:4]] == ["N/(m·s)", "N/m", "N s/m"], header  # type: ignore[union-attr]
+
+
+def test_unit_tables_compile(cmp):
+    from omr_freq.analysis.stability import BoundCheck
+
+    bc = BoundCheck("theorem1", "a", ("x~1_x", "x~2_x"), (1.0, 2.0), (0.5, 3.0), ((0.0, 1.0),) * 2)
+    src = report._frequency_table(cmp) + report._bounds_table([bc])
+    src += report._pid_table([["TESO", "1", "2", "3", "1"]])
+    typst.compile(src.encode(), format="svg")
