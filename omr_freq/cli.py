@@ -341,6 +341,9 @@ def build_parser() -> argparse.ArgumentParser:
     fmt.add_argument("--latex", action="store_true", help="print LaTeX")
     _add_tf_pid(t)
     _add_rival_options(t, _LINEAR_RIVAL_OPTIONS)
+    t.add_argument(
+        "--quiet", action="store_true", help="no progress line on stderr (a terminal only)"
+    )
 
     b = sub.add_parser("bode", help="draw the Bode comparison of Fig. 5")
     b.add_argument("--wo", type=_wo, default=5.0, help="observer bandwidth in rad/s (default 5)")
@@ -639,6 +642,7 @@ def _cmd_tf(args: argparse.Namespace) -> int:
                 f"{args.observer!r}; drop `--pid` to print its transfer functions"
             )
         return _cmd_tf_pid(args)
+    _say_deriving(args, tuning)
     d = derive_for(args.observer, tuning)
     exprs = {
         "disturbance_tf": d.disturbance_tf_wo,
@@ -672,6 +676,19 @@ def _cmd_tf(args: argparse.Namespace) -> int:
         for k, v in exprs.items():
             print(f"{k}: {sp.sstr(v, full_prec=False)}")
     return 0
+
+
+def _say_deriving(args: argparse.Namespace, tuning: object) -> None:
+    """On a terminal and without ``--quiet``, a line on stderr before a derivation that takes
+    noticeably long: the rivals' (geso with m = 4, the cascade: general gains of 5 or 6 states,
+    about half a second, seconds on a loaded machine); the paper's three take about 0.1 s."""
+    if args.quiet or not sys.stderr.isatty() or args.observer not in ("geso", "cascade"):
+        return
+    if args.observer == "geso":
+        what = f"m = {tuning.extended_order}"  # type: ignore[attr-defined]
+    else:
+        what = f"ratio = {tuning.cascade_ratio:g}"  # type: ignore[attr-defined]
+    print(f"[tf] deriving {args.observer.upper()} ({what}) ...", file=sys.stderr, flush=True)
 
 
 def _say_tf(args: argparse.Namespace) -> None:

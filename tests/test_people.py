@@ -425,3 +425,26 @@ def test_claims_wo_reaches_every_claim(monkeypatch, capsys) -> None:
     out = json.loads(cap.out)
     assert out["config"]["wo"] == 10.0
     assert out["config"]["wo_applies_to"] == [c["id"] for c in out["claims"]]
+
+
+def test_tf_says_it_is_deriving_only_on_a_terminal(monkeypatch, capsys) -> None:
+    """`tf geso --extended-order 4` (the slowest derivation) says so on stderr on a terminal,
+    stays silent with --quiet, off a terminal and for the paper's fast three; stdout is the
+    same either way."""
+    from omr_freq import cli
+
+    argv = ["tf", "geso", "--extended-order", "4"]
+    assert main(argv) == 0  # pytest's stderr is not a terminal
+    quiet_off_terminal = capsys.readouterr()
+    assert quiet_off_terminal.err == "", quiet_off_terminal.err
+    monkeypatch.setattr(cli.sys.stderr, "isatty", lambda: True, raising=False)
+    assert main(argv) == 0
+    said = capsys.readouterr()
+    assert said.err == "[tf] deriving GESO (m = 4) ...\n", said.err
+    assert said.out == quiet_off_terminal.out
+    assert main(["tf", "cascade", "--cascade-ratio", "2.5"]) == 0
+    assert capsys.readouterr().err == "[tf] deriving CASCADE (ratio = 2.5) ...\n"
+    assert main([*argv, "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+    assert main(["tf", "teso"]) == 0
+    assert capsys.readouterr().err == ""

@@ -311,6 +311,16 @@ def test_derive_is_cached(name: str) -> None:
     assert derive(name).name == name, f"derive({name!r}).name = {derive(name).name!r}"
 
 
+@pytest.mark.parametrize(("name", "kw"), [("geso", {"extended_order": 4}), ("cascade", {})])
+def test_char_poly_is_the_default_determinant(name: str, kw: dict) -> None:
+    """The characteristic polynomial (by Berkowitz, for speed) is exactly the expansion of the
+    default (Bareiss) determinant, for the largest observers with general gains."""
+    d = derive(name, **kw)
+    n = d.spec.order
+    bareiss = sp.expand((SYMBOLS["lambda"] * sp.eye(n) - d.error_A).det(method="bareiss"))
+    assert sp.srepr(d.char_poly) == sp.srepr(bareiss), f"{name}: {d.char_poly} != {bareiss}"
+
+
 def test_robot_dynamics_cached() -> None:
     assert derive_robot_dynamics() is derive_robot_dynamics(), "derive_robot_dynamics recomputes"
 

@@ -685,7 +685,10 @@ def _derive(name: str, m: int | None, r: sp.Rational | None) -> Derivation:
     n = spec.order
     gsubs = spec.gain_subs
 
-    char_poly = sp.expand((lam * sp.eye(n) - A_err).det())
+    # Berkowitz, as in _siso_tf: division-free, so its expansion is the same polynomial as the
+    # default Bareiss's, about 10 times sooner with general gains (geso m = 4: 0.48 s -> 0.03 s,
+    # which was half of the derivation).
+    char_poly = sp.expand((lam * sp.eye(n) - A_err).det(method="berkowitz"))
     char_poly_wo = sp.factor(char_poly.subs(gsubs))
     poles = sp.roots(sp.Poly(char_poly_wo, lam))
 
