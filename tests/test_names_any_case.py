@@ -60,3 +60,32 @@ def test_scenario_and_controller_any_case() -> None:
 def test_scenario_observer_any_case() -> None:
     sc = next(iter(SCENARIOS.values()))
     assert sc.observer("RESO").name == "reso"
+
+
+def test_solve_options_backend_and_campaign_any_case() -> None:
+    import numpy as np
+
+    from omr_freq.campaigns import montecarlo as mc
+    from omr_freq.sim import SolveOptions, solve
+
+    assert SolveOptions("rk45").method == "RK45"
+    loop = mc.scenario_loop(scenario("circle"), "seso", "npd")
+    opts = SolveOptions("RK45", 3e-6, 1e-7, dt_output=0.05)
+    a, b = solve(loop, opts, backend="NUMBA"), solve(loop, opts)
+    assert a.backend == "numba" and np.array_equal(a.q, b.q)
+    c = mc.Campaign(scenario("circle"), observers=("SESO", "teso"), controllers="NPD",
+                    method="rk45")  # fmt: skip
+    assert (c.observers, c.controllers, c.method) == (("seso", "teso"), ("npd",), "RK45")
+    with pytest.raises(ParameterError, match="twice"):
+        mc.Campaign(scenario("circle"), observers=("SESO", "seso"))
+
+
+def test_simulate_any_case() -> None:
+    import numpy as np
+
+    from omr_freq.sim.wrappers import simulate
+
+    ref = scenario("circle").reference
+    a = simulate("TESO", "NPD", ref, duration=1.0)
+    b = simulate("teso", "npd", ref, duration=1.0)
+    assert a.loop.observer.name == "teso" and np.array_equal(a.q, b.q)

@@ -356,7 +356,9 @@ class Campaign:
         if self.u_limit is not None and self.scenario is not None and self.loops is None:
             if self.scenario.model != "robot":
                 raise ParameterError("`u_limit` applies to robot scenarios only")
-        check_choice("method", self.method, METHODS)
+        object.__setattr__(
+            self, "method", check_choice("method", self.method, METHODS, ignore_case=True)
+        )
         self.options()  # validates rtol and atol
         pair_loops = self._build_loops()
         object.__setattr__(self, "_pair_loops", pair_loops)
@@ -372,12 +374,20 @@ class Campaign:
                     _held(loop)  # at most one held Gaussian to redraw
 
     def _check_names(self) -> None:
-        from omr_freq.controllers.pd import make_controller
+        from omr_freq.controllers.pd import CONTROLLERS
         from omr_freq.params import ALL_OBSERVERS
 
         for name, values, check in (
-            ("observers", self.observers, lambda v: check_choice("observers", v, ALL_OBSERVERS)),
-            ("controllers", self.controllers, make_controller),
+            (
+                "observers",
+                self.observers,
+                lambda v: check_choice("observers", v, ALL_OBSERVERS, ignore_case=True),
+            ),
+            (
+                "controllers",
+                self.controllers,
+                lambda v: check_choice("controllers", v, CONTROLLERS, ignore_case=True),
+            ),
         ):
             vals = (values,) if isinstance(values, str) else tuple(values)
             if not vals or len(set(vals)) != len(vals):
@@ -387,7 +397,9 @@ class Campaign:
             for v in vals:
                 if not isinstance(v, str):
                     raise ParameterError(f"`{name}` must hold names, got {v!r}")
-                check(v)
+            vals = tuple(check(v) for v in vals)  # the canonical (lower-case) names
+            if len(set(vals)) != len(vals):
+                raise ParameterError(f"`{name}` names one twice (in another case): {values!r}")
             object.__setattr__(self, name, vals)
 
     def _build_loops(self) -> dict[tuple[str, str], tuple[Loop, ...]]:

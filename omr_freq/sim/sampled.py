@@ -329,7 +329,7 @@ def sampled_loop_stability(
     LoopStability
     """
     obs = observer if isinstance(observer, Observer) else Observer(check_choice(
-        "observer", observer, OBSERVERS))  # fmt: skip
+        "observer", observer, OBSERVERS, ignore_case=True))  # fmt: skip
     ctrl = make_controller(controller)
     Ts = check_Ts(Ts)
     check_choice("design", design, DESIGNS)

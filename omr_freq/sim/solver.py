@@ -228,7 +228,7 @@ def solve(
     options = SolveOptions() if options is None else options
     if not isinstance(options, SolveOptions):
         raise ParameterError(f"`options` must be a SolveOptions, got {options!r}")
-    check_choice("backend", backend, BACKENDS)
+    backend = check_choice("backend", backend, BACKENDS, ignore_case=True)
     if backend == "numba" and options.method not in METHODS:
         raise ParameterError(
             f"backend='numba' integrates with {', '.join(map(repr, METHODS))}, got `method` = "

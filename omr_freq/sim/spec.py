@@ -319,7 +319,9 @@ class SolveOptions:
     state_bound: float = 1e6
 
     def __post_init__(self) -> None:
-        check_choice("method", self.method, SCIPY_METHODS)
+        object.__setattr__(
+            self, "method", check_choice("method", self.method, SCIPY_METHODS, ignore_case=True)
+        )
         check_positive("rtol", self.rtol)
         if self.atol is not None:
             check_positive("atol", self.atol)

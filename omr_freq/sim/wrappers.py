@@ -58,8 +58,8 @@ METHODS = SCIPY_METHODS
 def as_observer(observer: Observer | str, channels: tuple[Channel, ...], params: RobotParams):
     """``observer`` itself (checked against ``channels``), or the named one on ``params``."""
     if isinstance(observer, str):
-        check_choice("observer", observer, OBSERVERS)
-        return Observer(observer, params=params, channels=channels)
+        name = check_choice("observer", observer, OBSERVERS, ignore_case=True)
+        return Observer(name, params=params, channels=channels)
     if not isinstance(observer, Observer):
         raise ParameterError(
             f"`observer` must be an Observer or one of {', '.join(map(repr, OBSERVERS))}, got "
@@ -99,7 +99,9 @@ def _robot(observer: Observer | str, robot: RobotParams | None) -> RobotParams:
 
 def run_loop(loop: Loop, options: SolveOptions, backend: str) -> SimulationResult:
     """:func:`omr_freq.sim.solve` with ``backend="auto"``: compiled where the signals tabulate."""
-    check_choice("backend", backend, ("auto", "numba", "scipy", "control"))
+    backend = check_choice(
+        "backend", backend, ("auto", "numba", "scipy", "control"), ignore_case=True
+    )
     if backend != "auto":
         return solve(loop, options, backend=backend)
     if options.method in ("RK45", "DOP853"):
