@@ -213,7 +213,7 @@ def montecarlo(baseline_s: float, ivp_s: float) -> dict:
     mc.run(c, runs=100, seed=0)  # the shared pool up and warm
     times = []
     result = None
-    for rep in range(5):
+    for rep in range(9):  # repeats fall in two groups here (about 2100 and 2500 runs/s)
         t0 = time.perf_counter()
         result = mc.run(c, runs=1000, seed=rep)
         times.append(time.perf_counter() - t0)
