@@ -114,6 +114,27 @@ def _keyed(observer: object, tuning: ObserverTuning | None) -> tuple[str, Observ
     return derivation_key(name, tuning)
 
 
+def _checked(
+    observer: object,
+    wo: float,
+    Ts: float,
+    kind: str,
+    choice: object,
+    choices: Sequence[str],
+    params: RobotParams | None,
+    channel: Channel,
+    tuning: ObserverTuning | None,
+) -> tuple[ObserverName, float, float, str, ObserverTuning | None]:
+    """Check what :func:`discretize` and :func:`discrete_design` share, in this order: observer
+    and tuning, wo, Ts, the ``kind`` choice, and ``channel`` among the plant's own channels (the
+    arm's joints or the robot's x, y, theta); return (observer, wo, Ts, choice, tuning)."""
+    name, tuning = _keyed(observer, tuning)
+    wo, Ts = check_wo(wo), check_Ts(Ts)
+    value = check_choice(kind, choice, choices, ignore_case=True)
+    check_choice("channel", channel, ARM_CHANNELS if isinstance(params, ArmParams) else CHANNELS)
+    return name, wo, Ts, value, tuning  # type: ignore[return-value]
+
+
 # --- the continuous realization's poles, exactly ------------------------------------------
 
 
@@ -273,6 +294,51 @@ def _feedthrough_flags(D: F64) -> tuple[bool, bool]:
     return bool(D[0, 0] != 0.0), bool(D[0, 1] != 0.0)
 
 
+def _result(
+    observer: ObserverName,
+    wo: float,
+    Ts: float,
+    design: Design,
+    channel: Channel,
+    mats: tuple[F64, F64, F64, F64],
+    states: list[str],
+    poles: C128,
+    error_poles: C128,
+    tuning: ObserverTuning | None,
+    **direct: object,
+) -> DiscreteObserver:
+    """The :class:`DiscreteObserver` of the realization ``mats`` = (Ad, Bd, Cd, Dd): the system
+    labelled for ``channel``, its timing read from Dd, its stability from ``poles``; ``direct``
+    holds a direct design's ``gains`` and ``error_matrix``."""
+    inputs, output = _labels(channel)
+    sys = ct.ss(
+        *mats,
+        dt=Ts,
+        name=f"{observer}_{channel}_{design}",
+        inputs=inputs,
+        outputs=output,
+        states=states,
+    )
+    uses_y, uses_tau = _feedthrough_flags(mats[3])
+    rho = float(np.max(np.abs(poles)))
+    return DiscreteObserver(
+        observer=observer,
+        wo=wo,
+        Ts=Ts,
+        design=design,
+        sys=sys,
+        timing=_timing_text(design, uses_y, uses_tau),
+        uses_y_k=uses_y,
+        uses_tau_k=uses_tau,
+        poles=poles,
+        error_poles=error_poles,
+        stable=rho < 1.0,
+        spectral_radius=rho,
+        tuning=tuning,
+        **direct,  # type: ignore[arg-type]
+    )
+
+
 # --- discretization of the continuous realization ------------------------------------------
 
 
@@ -326,11 +392,9 @@ def discretize(
         Bad ``wo``, ``Ts``, ``method``, ``observer`` or ``channel``; or an unstable forward Euler
         discretization without ``allow_unstable``.
     """
-    observer, tuning = _keyed(observer, tuning)
-    wo = check_wo(wo)
-    Ts = check_Ts(Ts)
-    method = check_choice("method", method, METHODS, ignore_case=True)  # type: ignore[assignment]
-    check_choice("channel", channel, ARM_CHANNELS if isinstance(params, ArmParams) else CHANNELS)
+    observer, wo, Ts, method, tuning = _checked(  # type: ignore[assignment]
+        observer, wo, Ts, "method", method, METHODS, params, channel, tuning
+    )
     cont = observer_ss(observer, wo, params, channel, tuning)
     A, B, C, D = (np.asarray(mat, dtype=float) for mat in (cont.A, cont.B, cont.C, cont.D))
     n = A.shape[0]
@@ -346,8 +410,7 @@ def discretize(
         Cd = np.linalg.solve(ima.T, C.T).T
         Dd = D + Cd @ B * Ts / 2.0
     poles = _POLE_MAPS[method](_continuous_poles(observer, wo, tuning), Ts)
-    rho = float(np.max(np.abs(poles)))
-    stable = rho < 1.0
+    stable = float(np.max(np.abs(poles))) < 1.0  # _result reads it again from the same poles
     if not stable and not allow_unstable:
         raise ParameterError(
             f"forward Euler {observer.upper()} at wo = {wo!r} rad/s is unstable for "
@@ -356,33 +419,9 @@ def discretize(
             f"`Ts` < 2/wo = {2 / wo:.4g} s: lower `Ts` or `wo`, use method 'zoh' or 'tustin', or "
             "pass `allow_unstable=True` to get the flagged result"
         )
-    inputs, output = _labels(channel)
-    sys = ct.ss(
-        Ad,
-        Bd,
-        Cd,
-        Dd,
-        dt=Ts,
-        name=f"{observer}_{channel}_{method}",
-        inputs=inputs,
-        outputs=output,
-        states=list(cont.state_labels),
-    )
-    uses_y, uses_tau = _feedthrough_flags(Dd)
-    return DiscreteObserver(
-        observer=observer,
-        wo=wo,
-        Ts=Ts,
-        design=method,
-        sys=sys,
-        timing=_timing_text(method, uses_y, uses_tau),
-        uses_y_k=uses_y,
-        uses_tau_k=uses_tau,
-        poles=poles,
-        error_poles=poles,
-        stable=stable,
-        spectral_radius=rho,
-        tuning=tuning,
+    states = list(cont.state_labels)
+    return _result(
+        observer, wo, Ts, method, channel, (Ad, Bd, Cd, Dd), states, poles, poles, tuning
     )
 
 
@@ -550,11 +589,9 @@ def discrete_design(
         ``gains`` are ell (for TESO: ell_1 = 1 - beta^3, ell_2 = 3 (1 - beta)^2 (1 + beta) / (2 Ts),
         ell_3 = (1 - beta)^3 / Ts^2 with beta = exp(-wo Ts); SESO: ell_1 = ell_2 = 1 - beta).
     """
-    observer, tuning = _keyed(observer, tuning)
-    wo = check_wo(wo)
-    Ts = check_Ts(Ts)
-    form = check_choice("form", form, FORMS, ignore_case=True)  # type: ignore[assignment]
-    check_choice("channel", channel, ARM_CHANNELS if isinstance(params, ArmParams) else CHANNELS)
+    observer, wo, Ts, form, tuning = _checked(  # type: ignore[assignment]
+        observer, wo, Ts, "form", form, FORMS, params, channel, tuning
+    )
     _refuse_direct(observer, form)
     M_j = (params or RobotParams()).M_channel(channel)
     sym = _direct_symbolic(observer, tuning)
@@ -570,36 +607,19 @@ def discrete_design(
         ],
         dtype=complex,
     )
-    inputs, output = _labels(channel)
-    sys = ct.ss(
-        Ad,
-        Bd,
-        Cd,
-        Dd,
-        dt=Ts,
-        name=f"{observer}_{channel}_{form}",
-        inputs=inputs,
-        outputs=output,
-        states=[f"{s}_{channel}" for s in sym.state_labels],
-    )
-    uses_y, uses_tau = _feedthrough_flags(Dd)
-    rho = float(np.max(np.abs(poles)))
-    return DiscreteObserver(
-        observer=observer,
-        wo=wo,
-        Ts=Ts,
-        design=form,
-        sys=sys,
-        timing=_timing_text(form, uses_y, uses_tau),
-        uses_y_k=uses_y,
-        uses_tau_k=uses_tau,
-        poles=poles,
-        error_poles=np.full(Ae.shape[0], beta, dtype=complex),
-        stable=rho < 1.0,
-        spectral_radius=rho,
+    return _result(
+        observer,
+        wo,
+        Ts,
+        form,
+        channel,
+        (Ad, Bd, Cd, Dd),
+        [f"{s}_{channel}" for s in sym.state_labels],
+        poles,
+        np.full(Ae.shape[0], beta, dtype=complex),
+        tuning,
         gains=dict(zip(sym.gains, (float(v) for v in g.ravel()), strict=True)),
         error_matrix=Ae,
-        tuning=tuning,
     )
 
 

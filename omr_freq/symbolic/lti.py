@@ -28,6 +28,7 @@ if TYPE_CHECKING:
     import control as ct
 
     from omr_freq.observers.tuning import ObserverTuning
+    from omr_freq.symbolic.derivation import Derivation
 
 __all__ = [
     "disturbance_ss",
@@ -121,14 +122,44 @@ def _M(params: RobotParams | None, channel: Channel) -> float:
     return float(params.M_channel(channel))
 
 
+def _derived(
+    observer: ObserverName,
+    wo: float,
+    tuning: ObserverTuning | None,
+    params: RobotParams | None = None,
+    channel: Channel | None = None,
+) -> tuple[Derivation, dict[sp.Symbol, float]]:
+    """The derivation keyed by ``tuning`` and the values to substitute: ``wo`` and, given a
+    ``channel``, its M_j (checked in that order, after the observer's name)."""
+    d = derive_for(observer, tuning)
+    return d, _numeric_subs(wo, None if channel is None else _M(params, channel))
+
+
+def _derived_tf(
+    expr: str,
+    suffix: str,
+    signal: str,
+    observer: ObserverName,
+    wo: float,
+    tuning: ObserverTuning | None,
+    params: RobotParams | None = None,
+    channel: Channel | None = None,
+) -> ct.TransferFunction:
+    """``signal`` -> F^ from the derivation's attribute ``expr``, named ``observer + suffix``; with
+    a ``channel`` both signals carry it (``y_x`` -> ``F_hat_x``), without one ``expr`` must be
+    free of M_j."""
+    d, subs = _derived(observer, wo, tuning, params, channel)
+    tag = "" if channel is None else f"_{channel}"
+    return sympy_to_tf(
+        getattr(d, expr), subs, name=observer + suffix, inputs=signal + tag, outputs="F_hat" + tag
+    )
+
+
 def disturbance_tf(
     observer: ObserverName, wo: float, tuning: ObserverTuning | None = None
 ) -> ct.TransferFunction:
     """F_j -> F^_j of one channel (Eqs. 33-36), from the derived expression; independent of M_j."""
-    d = derive_for(observer, tuning)
-    return sympy_to_tf(
-        d.disturbance_tf_wo, _numeric_subs(wo, None), name=observer, inputs="F", outputs="F_hat"
-    )
+    return _derived_tf("disturbance_tf_wo", "", "F", observer, wo, tuning)
 
 
 def disturbance_ss(
@@ -168,8 +199,7 @@ def error_ss(
     tuning: ObserverTuning | None = None,
 ) -> ct.StateSpace:
     """Error dynamics x~' = A x~ + E F' of one channel, output every error state."""
-    d = derive_for(observer, tuning)
-    subs = _numeric_subs(wo, _M(params, channel))
+    d, subs = _derived(observer, wo, tuning, params, channel)
     A = _matrix(d.error_A.subs(d.spec.gain_subs), subs, "error dynamics A")
     import control as ct
 
@@ -193,8 +223,8 @@ def observer_matrices(
     tuning: ObserverTuning | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Numeric (A, B, C, D) of one channel's realizable observer: inputs [y, tau], output F^."""
-    real = derive_for(observer, tuning).realization_wo
-    subs = _numeric_subs(wo, _M(params, channel))
+    d, subs = _derived(observer, wo, tuning, params, channel)
+    real = d.realization_wo
     return (
         _matrix(real.A, subs, "realization A"),
         _matrix(real.B, subs, "realization B"),
@@ -283,14 +313,7 @@ def measurement_tf(
     tuning: ObserverTuning | None = None,
 ) -> ct.TransferFunction:
     """Measured signal -> F^ (the path measurement noise takes), N per m (TESO) or N per m/s."""
-    d = derive_for(observer, tuning)
-    return sympy_to_tf(
-        d.measurement_tf_wo,
-        _numeric_subs(wo, _M(params, channel)),
-        name=f"{observer}_noise",
-        inputs=f"y_{channel}",
-        outputs=f"F_hat_{channel}",
-    )
+    return _derived_tf("measurement_tf_wo", "_noise", "y", observer, wo, tuning, params, channel)
 
 
 def position_noise_tf(
@@ -301,11 +324,6 @@ def position_noise_tf(
     tuning: ObserverTuning | None = None,
 ) -> ct.TransferFunction:
     """Position noise -> F^ in N per m, velocity formed as s q where the observer uses q'."""
-    d = derive_for(observer, tuning)
-    return sympy_to_tf(
-        d.position_noise_tf_wo,
-        _numeric_subs(wo, _M(params, channel)),
-        name=f"{observer}_pos_noise",
-        inputs=f"n_{channel}",
-        outputs=f"F_hat_{channel}",
+    return _derived_tf(
+        "position_noise_tf_wo", "_pos_noise", "n", observer, wo, tuning, params, channel
     )
