@@ -18,6 +18,7 @@ the scenarios with an external force (Figs. 6-9) run on the other backends.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -153,46 +154,36 @@ def closed_loop(
     blocks = _Blocks(observer, ctrl, reference, plant)
     measured_q = linear_observer(observer).measured_label == "q"
     if observer_kind(observer) != OBS_LINEAR:
-        return _kernel_observer_loop(KernelObserver(observer), blocks, measured_q, form)
-
-    if form == "monolithic":
-
-        def update(t: float, x: Array, u: Array, params: dict) -> Array:
-            q, v, z = x[:3], x[3:6], x[6:]
-            y = q if measured_q else v
-            volts, tau_obs = blocks.law(t, q, v, observer.F_hat(z, y))
-            return np.concatenate([blocks.robot(x[:6], volts), observer.derivative(z, y, tau_obs)])
-
-        def output(t: float, x: Array, u: Array, params: dict) -> Array:
-            y = x[:3] if measured_q else x[3:6]
-            return np.concatenate([x[:3], observer.F_hat(x[6:], y)])
-
-        return ct.nlsys(
-            update, output, inputs=0, outputs=list(OUTPUTS),
-            states=[*_Q, *_V, *observer.state_labels], name="omr_loop",
+        face = KernelObserver(observer)
+        return _loop_system(
+            blocks, measured_q, form, face.F_hat, face.derivative, face.state_labels,
+            lambda inputs, outputs: face.as_nlsys("observer", inputs=inputs, outputs=outputs),
         )  # fmt: skip
 
-    def law_output(t: float, x: Array, u: Array, params: dict) -> Array:
-        volts, tau_obs = blocks.law(t, u[:3], u[3:6], u[6:9])
-        return np.concatenate([volts, tau_obs])
+    def observer_block(inputs: list[str], outputs: list[str]) -> ct.StateSpace:
+        ss = observer.as_statespace()
+        return ct.ss(ss.A, ss.B, ss.C, ss.D, inputs=inputs, outputs=outputs, name="observer")
 
-    ss = observer.as_statespace()
-    measured = _Q if measured_q else _V
-    parts = [
-        ct.nlsys(lambda t, x, u, params: blocks.robot(x, u), lambda t, x, u, params: x,
-                 inputs=_U, outputs=[*_Q, *_V], states=6, name="robot"),
-        ct.nlsys(None, law_output, inputs=[*_Q, *_V, *_F], outputs=[*_U, *_TAU],
-                 name="controller"),
-        ct.ss(ss.A, ss.B, ss.C, ss.D, inputs=[*measured, *_TAU], outputs=_F, name="observer"),
-    ]  # fmt: skip
-    return ct.interconnect(parts, inputs=[], outputs=list(OUTPUTS))
+    return _loop_system(
+        blocks, measured_q, form, lambda t, z, y: observer.F_hat(z, y),
+        lambda t, z, y, tau: observer.derivative(z, y, tau), observer.state_labels, observer_block,
+    )  # fmt: skip
 
 
-def _kernel_observer_loop(
-    face: KernelObserver, blocks: _Blocks, measured_q: bool, form: str
+def _loop_system(
+    blocks: _Blocks,
+    measured_q: bool,
+    form: str,
+    F_hat: Callable[..., Array],
+    derivative: Callable[..., Array],
+    state_labels: Sequence[str],
+    observer_block: Callable[[list[str], list[str]], object],
 ) -> ct.InterconnectedSystem | ct.NonlinearIOSystem:
-    """:func:`closed_loop` of an observer that is not an LTI system (tvgeso, faleso): its
-    kernels (:class:`~omr_freq.observers.nonlinear.KernelObserver`) as the observer block."""
+    """:func:`closed_loop` of an observer given by ``F_hat(t, z, y)``, ``derivative(t, z, y,
+    tau)`` and its state labels (the monolithic form), or by ``observer_block(inputs, outputs)``,
+    its block of the interconnection: the LTI observer's ``ss``, or for one that is not an LTI
+    system (tvgeso, faleso) its kernels as an ``nlsys``
+    (:class:`~omr_freq.observers.nonlinear.KernelObserver`)."""
     import control as ct
 
     if form == "monolithic":
@@ -200,16 +191,16 @@ def _kernel_observer_loop(
         def update(t: float, x: Array, u: Array, params: dict) -> Array:
             q, v, z = x[:3], x[3:6], x[6:]
             y = q if measured_q else v
-            volts, tau_obs = blocks.law(t, q, v, face.F_hat(t, z, y))
-            return np.concatenate([blocks.robot(x[:6], volts), face.derivative(t, z, y, tau_obs)])
+            volts, tau_obs = blocks.law(t, q, v, F_hat(t, z, y))
+            return np.concatenate([blocks.robot(x[:6], volts), derivative(t, z, y, tau_obs)])
 
         def output(t: float, x: Array, u: Array, params: dict) -> Array:
             y = x[:3] if measured_q else x[3:6]
-            return np.concatenate([x[:3], face.F_hat(t, x[6:], y)])
+            return np.concatenate([x[:3], F_hat(t, x[6:], y)])
 
         return ct.nlsys(
             update, output, inputs=0, outputs=list(OUTPUTS),
-            states=[*_Q, *_V, *face.state_labels], name="omr_loop",
+            states=[*_Q, *_V, *state_labels], name="omr_loop",
         )  # fmt: skip
 
     def law_output(t: float, x: Array, u: Array, params: dict) -> Array:
@@ -222,7 +213,7 @@ def _kernel_observer_loop(
                  inputs=_U, outputs=[*_Q, *_V], states=6, name="robot"),
         ct.nlsys(None, law_output, inputs=[*_Q, *_V, *_F], outputs=[*_U, *_TAU],
                  name="controller"),
-        face.as_nlsys("observer", inputs=[*measured, *_TAU], outputs=_F),
+        observer_block([*measured, *_TAU], _F),
     ]  # fmt: skip
     return ct.interconnect(parts, inputs=[], outputs=list(OUTPUTS))
 

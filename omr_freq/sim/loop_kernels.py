@@ -3,7 +3,8 @@
 * :func:`loop_rhs` is the closed loop of Sec. 3 written once from the block kernels: reference,
   observer output, the PD gains and the control law, the actuation path, the plant, the observer's
   own dynamics. :func:`held_rhs` is the plant alone with its wheel voltages held (between two
-  samples of the sampled-data loop). :func:`system_rhs` chooses between them for the stepper.
+  samples of the sampled-data loop); both take the plant's part of x' from :func:`plant_rhs`.
+  :func:`system_rhs` chooses between them for the stepper.
 * :func:`integrate_segment` runs the stepper of :mod:`omr_freq.sim.stepper` over one segment (no
   breakpoint inside), writing the dense output at the grid times inside it and adding every
   accepted step to the grid-free metrics.
@@ -96,6 +97,31 @@ def loop_rhs(t, x, k, ix, P, dx, aux, want):
         loop_body(t, x, k, ix, P, dx, aux, want, nc, r, kind)
 
 
+def plant_rhs(plant, ix, P, op, nc, x, dx, aux):
+    """The plant's part of x' = [q', q''] (its input tau_plant in aux): F into aux, then per
+    channel q'' into dx and aux; the rest of dx (the observer's) is left as it is."""
+    plant_total_force(
+        plant,
+        ix[H_COUPLED],
+        ix[H_FRIC],
+        P,
+        op,
+        nc,
+        x,
+        aux,
+        A_TAUP * nc,
+        aux,
+        A_D * nc,
+        aux,
+        A_F * nc,
+    )
+    for j in range(nc):
+        acc = plant_accel(plant, P, op, j, aux[A_TAUP * nc + j], aux[A_F * nc + j])
+        dx[j] = x[nc + j]
+        dx[nc + j] = acc
+        aux[A_ACC * nc + j] = acc
+
+
 def loop_body(t, x, k, ix, P, dx, aux, want, nc, r, ok):
     """:func:`loop_rhs` for nc channels of r observer states of kind ``ok``."""
     measq = ix[H_MEASQ]
@@ -132,26 +158,8 @@ def loop_body(t, x, k, ix, P, dx, aux, want, nc, r, ok):
         for j in range(nc):
             aux[A_TAUP * nc + j] = aux[A_TAU * nc + j]
             aux[A_TAUO * nc + j] = aux[A_TAU * nc + j]
-    plant_total_force(
-        plant,
-        ix[H_COUPLED],
-        ix[H_FRIC],
-        P,
-        op,
-        nc,
-        x,
-        aux,
-        A_TAUP * nc,
-        aux,
-        A_D * nc,
-        aux,
-        A_F * nc,
-    )
+    plant_rhs(plant, ix, P, op, nc, x, dx, aux)
     for j in range(nc):
-        acc = plant_accel(plant, P, op, j, aux[A_TAUP * nc + j], aux[A_F * nc + j])
-        dx[j] = x[nc + j]
-        dx[nc + j] = acc
-        aux[A_ACC * nc + j] = acc
         y = x[j] if measq else x[nc + j]
         obs_update(ok, P, oo, r, j, t, x, zb + j * r, y, aux[A_TAUO * nc + j], dx, zb + j * r)
     if want:
@@ -172,26 +180,7 @@ def held_rhs(t, x, k, ix, P, dx, aux, uh):
     else:
         for j in range(nc):
             aux[A_TAUP * nc + j] = uh[j]
-    plant_total_force(
-        plant,
-        ix[H_COUPLED],
-        ix[H_FRIC],
-        P,
-        op,
-        nc,
-        x,
-        aux,
-        A_TAUP * nc,
-        aux,
-        A_D * nc,
-        aux,
-        A_F * nc,
-    )
-    for j in range(nc):
-        acc = plant_accel(plant, P, op, j, aux[A_TAUP * nc + j], aux[A_F * nc + j])
-        dx[j] = x[nc + j]
-        dx[nc + j] = acc
-        aux[A_ACC * nc + j] = acc
+    plant_rhs(plant, ix, P, op, nc, x, dx, aux)
 
 
 def system_rhs(sysk, t, x, k, ix, P, dx, aux, want, uh):
@@ -915,13 +904,13 @@ def sampled_run(x0, z0, xf0, edges, ix, P, TI, TB, tol, NQ, NV, REC, UAPP, UCMD,
 
 
 KERNELS = (
-    loop_rhs, loop_body, held_rhs, system_rhs, err_at, root_in, wheel_voltage, step_signal,
-    golden_max, peak_voltage_step, error_step, estimation_error,
+    loop_rhs, plant_rhs, loop_body, held_rhs, system_rhs, err_at, root_in, wheel_voltage,
+    step_signal, golden_max, peak_voltage_step, error_step, estimation_error,
     estimation_step, metrics_point, step_end, integrate_segment, scratch,
     continuous_run, continuous_batch, outputs, outputs_body, grid, segment_of, sample_command,
     sampled_actuate, sample_update, sampled_run,
 )  # fmt: skip
-INLINE = (loop_body,)
+INLINE = (plant_rhs, loop_body)
 # The drivers allocate their work arrays (numba's reference counting on); every other kernel
 # only reads and writes arrays it is given (compiled without it, see omr_freq.sim.codegen).
 ALLOCATING = (scratch, continuous_run, continuous_batch, outputs, outputs_body, sampled_run)

@@ -534,6 +534,36 @@ def _checked_parts(
     return mismatch
 
 
+def _observer_controller(
+    observer: Observer | str, channels: tuple[Channel, ...], controller: Controller | str,
+    lpd_default: LPD | None,
+) -> tuple[Observer, Controller]:  # fmt: skip
+    """The observer of ``channels`` (a name: on the default robot) and the controller
+    (``lpd_default``: what ``"lpd"`` means, None the simulation LPD)."""
+    nominal = observer.params if isinstance(observer, Observer) else RobotParams()
+    obs = as_observer(observer, channels, nominal)
+    kw = {} if lpd_default is None else {"lpd_default": lpd_default}
+    return obs, make_controller(controller, **kw)
+
+
+def _solve_built(
+    obs: Observer, ctrl: Controller, reference: Reference, duration: float, x0: Array,
+    x_dot0: Array, parts: dict, sampling: tuple, pd_on: PdSource, label: str, damping: Array,
+    **solve_kw: object,
+) -> SimulationResult:  # fmt: skip
+    """The sampled loop of :func:`simulate_sampled` / :func:`simulate_sampled_channel`, built
+    (``parts``: its plant, disturbance and actuation as :class:`~omr_freq.sim.Loop` takes them;
+    ``sampling``: Ts, design, sensors (None: ideal), seed, algebraic) and solved
+    (:func:`solve_sampled` with ``damping`` and ``solve_kw``)."""
+    Ts, design, sensors, seed, algebraic = sampling
+    loop = Loop(
+        obs, ctrl, reference, duration, x0, x_dot0, **parts,
+        sampling=Sampling(Ts, design, Sensors() if sensors is None else sensors, seed, algebraic),
+        pd_on=pd_on, label=label,
+    )  # fmt: skip
+    return solve_sampled(loop, damping=damping, **solve_kw)
+
+
 def simulate_sampled(
     observer: Observer | str,
     controller: Controller | str,
@@ -615,24 +645,18 @@ def simulate_sampled(
     SimulationError
         Divergence or integrator failure, with the time.
     """
-    nominal = observer.params if isinstance(observer, Observer) else RobotParams()
-    obs = as_observer(observer, CHANNELS, nominal)
-    kw = {} if lpd_default is None else {"lpd_default": lpd_default}
-    ctrl = make_controller(controller, **kw)
+    obs, ctrl = _observer_controller(observer, CHANNELS, controller, lpd_default)
     mismatch = _checked_parts(mismatch, disturbance)
     check_pd_on(pd_on, linear_observer(obs).name, design)
-    loop = Loop(
+    return _solve_built(
         obs, ctrl, reference, duration, _vector("q0", q0, 3, "m, m, rad"),
-        _vector("q_dot0", q_dot0, 3, "m/s, m/s, rad/s"), plant=mismatch.apply(obs.params),
-        disturbance=disturbance, friction=WheelFriction() if friction is None else friction,
-        actuation="voltage", actuators=Actuators() if actuators is None else actuators,
-        sampling=Sampling(Ts, design, Sensors() if sensors is None else sensors, seed, algebraic),
-        pd_on=pd_on, label=label,
-    )  # fmt: skip
-    return solve_sampled(
-        loop, rtol=rtol, atol=atol, state_bound=state_bound, max_steps=max_steps,
-        allow_unstable=allow_unstable, damping=np.diag(coriolis_matrix(obs.params, 0.0)),
-        backend=backend,
+        _vector("q_dot0", q_dot0, 3, "m/s, m/s, rad/s"),
+        dict(plant=mismatch.apply(obs.params), disturbance=disturbance,
+             friction=WheelFriction() if friction is None else friction, actuation="voltage",
+             actuators=Actuators() if actuators is None else actuators),
+        (Ts, design, sensors, seed, algebraic), pd_on, label,
+        np.diag(coriolis_matrix(obs.params, 0.0)), rtol=rtol, atol=atol, state_bound=state_bound,
+        max_steps=max_steps, allow_unstable=allow_unstable, backend=backend,
     )  # fmt: skip
 
 
@@ -675,28 +699,21 @@ def simulate_sampled_channel(
     """
     check_choice("channel", channel, CHANNELS)
     check_choice("total", total, ("given", "coupled"))
-    nominal = observer.params if isinstance(observer, Observer) else RobotParams()
-    obs = as_observer(observer, (channel,), nominal)
-    ctrl = make_controller(
-        controller, **({} if lpd_default is None else {"lpd_default": lpd_default})
-    )
+    obs, ctrl = _observer_controller(observer, (channel,), controller, lpd_default)
     mismatch = ModelMismatch() if mismatch is None else mismatch
     if disturbance is not None and not isinstance(disturbance, Signal):
         raise ParameterError(f"`disturbance` must be a Signal or None, got {disturbance!r}")
     check_pd_on(pd_on, linear_observer(obs).name, design)
     j = CHANNELS.index(channel)
     c_jj = coriolis_matrix(obs.params, 0.0)[j, j]
-    loop = Loop(
+    return _solve_built(
         obs, ctrl, reference, duration, _vector("x0", [x0], 1, "m"),
-        _vector("x_dot0", [x_dot0], 1, "m/s"), plant=mismatch.apply(obs.params),
-        disturbance=disturbance, total=total,
-        actuators=Actuators(delay_samples=delay_samples, observer_input=observer_input),
-        sampling=Sampling(Ts, design, Sensors() if sensors is None else sensors, seed, algebraic),
-        pd_on=pd_on, label=label,
-    )  # fmt: skip
-    return solve_sampled(
-        loop, rtol=rtol, atol=atol, state_bound=state_bound, max_steps=max_steps,
-        allow_unstable=allow_unstable, damping=np.array([c_jj if total == "coupled" else 0.0]),
+        _vector("x_dot0", [x_dot0], 1, "m/s"),
+        dict(plant=mismatch.apply(obs.params), disturbance=disturbance, total=total,
+             actuators=Actuators(delay_samples=delay_samples, observer_input=observer_input)),
+        (Ts, design, sensors, seed, algebraic), pd_on, label,
+        np.array([c_jj if total == "coupled" else 0.0]), rtol=rtol, atol=atol,
+        state_bound=state_bound, max_steps=max_steps, allow_unstable=allow_unstable,
         backend=backend,
     )  # fmt: skip
 

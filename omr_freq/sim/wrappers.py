@@ -113,6 +113,16 @@ def run_loop(loop: Loop, options: SolveOptions, backend: str) -> SimulationResul
     return solve(loop, options, backend="scipy")
 
 
+def _solve_loop(
+    obs: Observer, ctrl: Controller, reference: Reference, duration: float, x0: NDArray[np.float64],
+    x_dot0: NDArray[np.float64], options: tuple, backend: str, **parts: object,
+) -> SimulationResult:  # fmt: skip
+    """The loop of :func:`simulate` / :func:`simulate_channel` (``parts``: the rest of its
+    :class:`~omr_freq.sim.Loop`), run with ``SolveOptions(*options)`` (:func:`run_loop`)."""
+    loop = Loop(obs, ctrl, reference, duration, x0, x_dot0, **parts)
+    return run_loop(loop, SolveOptions(*options), backend)
+
+
 def simulate(
     observer: Observer | str,
     controller: Controller | str,
@@ -184,13 +194,12 @@ def simulate(
         )
     if u_limit is not None:
         check_positive("u_limit", u_limit, "V")
-    loop = Loop(
+    return _solve_loop(
         obs, make_controller(controller), reference, duration, vector_arg("q0", q0, 3, "m, m, rad"),
-        vector_arg("q_dot0", q_dot0, 3, "m/s, m/s, rad/s"), plant=robot, disturbance=disturbance,
-        actuators=Actuators(u_limit_v=u_limit), label=label,
+        vector_arg("q_dot0", q_dot0, 3, "m/s, m/s, rad/s"),
+        (method, rtol, atol, dt_output, max_evaluations, state_bound), backend, plant=robot,
+        disturbance=disturbance, actuators=Actuators(u_limit_v=u_limit), label=label,
     )  # fmt: skip
-    options = SolveOptions(method, rtol, atol, dt_output, max_evaluations, state_bound)
-    return run_loop(loop, options, backend)
 
 
 def simulate_channel(
@@ -244,10 +253,9 @@ def simulate_channel(
             "`disturbance` must be a Signal (callable (t, piece_time) with `breakpoints` and "
             f"`derivative`) or None, got {disturbance!r}; wrap a function with FunctionSignal"
         )
-    loop = Loop(
+    return _solve_loop(
         obs, make_controller(controller), reference, duration,
         vector_arg("x0", [x0], 1, "m or rad"), vector_arg("x_dot0", [x_dot0], 1, "m/s or rad/s"),
-        plant=robot, disturbance=disturbance, total=total, label=label,
+        (method, rtol, atol, dt_output, max_evaluations, state_bound), backend, plant=robot,
+        disturbance=disturbance, total=total, label=label,
     )  # fmt: skip
-    options = SolveOptions(method, rtol, atol, dt_output, max_evaluations, state_bound)
-    return run_loop(loop, options, backend)
