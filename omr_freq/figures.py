@@ -9,7 +9,9 @@ Each function takes a result object from :mod:`omr_freq.frequency`, draws on fre
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -840,6 +842,12 @@ def save(fig: Figure, path: str | Path, name: str = "path") -> Path:
     return path
 
 
+#: How long :func:`save_many` waits for its child after drawing its own half: this many times its
+#: own drawing time (both halves are about as long), and at least :data:`CHILD_MIN_WAIT_S`.
+CHILD_GRACE = 3.0
+CHILD_MIN_WAIT_S = 30.0
+
+
 def save_many(
     figs: Mapping[str, Figure], directory: str | Path, suffix: str = "svg"
 ) -> dict[str, Path]:
@@ -848,7 +856,9 @@ def save_many(
     Drawing is most of a report's figure time (0.1-1 s per figure, in matplotlib) and each figure
     is independent, so on Linux with more than one core a forked child draws every second figure
     while this process draws the others (the child shares the figures without copying them). A
-    figure the child could not write is written again here, so its error is the one raised.
+    figure the child did not write (it failed, or it is still busy :data:`CHILD_GRACE` times
+    this process's own drawing time after it, and is stopped) is drawn again here, so an error is
+    raised from this process.
     """
     directory = Path(directory)
     paths = {key: directory / f"{key}.{suffix}" for key in figs}
@@ -868,13 +878,30 @@ def save_many(
             code = 1
         finally:
             os._exit(code)
+    start = time.perf_counter()
     try:
         for key, fig in ours:
             save(fig, paths[key])
     finally:
-        _, status = os.waitpid(pid, 0)
-    if os.waitstatus_to_exitcode(status) != 0:
+        ok = _reap(pid, deadline=time.perf_counter() + CHILD_GRACE * (time.perf_counter() - start))
+    if not ok:
         for key, fig in theirs:
             if not paths[key].exists():
                 save(fig, paths[key])
     return paths
+
+
+def _reap(pid: int, deadline: float) -> bool:
+    """Wait for the child ``pid`` until ``deadline`` (perf_counter, at least CHILD_MIN_WAIT_S from
+    now); stop it if it is still running then (a child can only hang on a lock another thread of
+    this process held at the fork). True if it exited with status 0."""
+    deadline = max(deadline, time.perf_counter() + CHILD_MIN_WAIT_S)
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            return os.waitstatus_to_exitcode(status) == 0
+        if time.perf_counter() > deadline:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            return False
+        time.sleep(0.005)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import time
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -317,3 +320,23 @@ def test_save_many_raises_the_error_of_a_figure_the_child_drew(tmp_path):
     with pytest.raises(RuntimeError, match="cannot be drawn"):
         figures.save_many(figs, tmp_path)
     assert not (tmp_path / "f1.svg").exists()
+
+
+class _HangsInAChild(matplotlib.artist.Artist):
+    def __init__(self) -> None:
+        super().__init__()
+        self.parent = os.getpid()
+
+    def draw(self, renderer):
+        if os.getpid() != self.parent:
+            time.sleep(3600)  # a child stuck on a lock held at the fork
+
+
+def test_save_many_stops_a_child_that_hangs_and_draws_its_figures(tmp_path, monkeypatch):
+    monkeypatch.setattr(figures, "CHILD_MIN_WAIT_S", 0.5)
+    figs = {f"f{k}": _line_figure(k) for k in range(4)}
+    figs["f1"].add_artist(_HangsInAChild())
+    t0 = time.perf_counter()
+    paths = figures.save_many(figs, tmp_path)
+    assert time.perf_counter() - t0 < 30.0
+    assert all(p.exists() for p in paths.values())
