@@ -157,6 +157,11 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     sm.add_argument(
         "--plot", type=Path, default=None, help="write a figure of the run (.png, .svg or .pdf)"
     )
+    sm.add_argument(
+        "--out", type=Path, default=None, metavar="FILE",
+        help="write every signal of the run on its time grid: .csv (one column per signal, "
+        "t first) or .json (the --json record with the signals and their units)",
+    )  # fmt: skip
     _add_knobs(sm)
     sm.add_argument(
         "--duration",
@@ -1061,11 +1066,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         return _cmd_simulate_arm(args)
     args.scenario = _canonical(args.scenario, SCENARIO_NAMES)
     check_choice("scenario", args.scenario, SCENARIO_NAMES)
-    if args.plot is not None:
-        from omr_freq.figures import FIGURE_SUFFIXES
-        from omr_freq.io import check_writable
-
-        check_writable(args.plot, "--plot", FIGURE_SUFFIXES)
+    _check_outputs(args)
     sc = scenario(args.scenario)
     robot = sc.model == "robot"
     sampled = _sampled_asked(args)
@@ -1132,6 +1133,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
         fig = figures.tracking_errors([res]) if robot else figures.disturbance_estimates([res])
         print(f"wrote {figures.save(fig, args.plot, '--plot')}", file=sys.stderr)
+    _write_run(args, res, out)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -1150,6 +1152,36 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_outputs(args: argparse.Namespace) -> None:
+    """``simulate --plot`` and ``--out``: writable and of a known kind, before anything runs."""
+    from omr_freq.io import check_writable
+
+    if args.plot is not None:
+        from omr_freq.figures import FIGURE_SUFFIXES
+
+        check_writable(args.plot, "--plot", FIGURE_SUFFIXES)
+    if args.out is not None:
+        check_writable(args.out, "--out", (".csv", ".json"))
+
+
+def _write_run(args: argparse.Namespace, res: object, record: dict) -> None:
+    """``simulate --out``: every signal of ``res`` on its grid, written whole or not at all (.csv:
+    ``SimulationResult.to_pandas``; .json: ``record`` with ``signals`` and ``signal_units``)."""
+    if args.out is None:
+        return
+    from omr_freq.io import atomic_path
+
+    with atomic_path(args.out, "--out") as tmp:
+        if args.out.suffix.lower() == ".csv":
+            res.to_pandas().to_csv(tmp)  # type: ignore[attr-defined]
+        else:
+            signals = {"t": res.t.tolist()}  # type: ignore[attr-defined]
+            signals |= {k: v.tolist() for k, v in res.signals().items()}  # type: ignore[attr-defined]
+            payload = record | {"signals": signals, "signal_units": res.signal_units()}  # type: ignore[attr-defined]
+            tmp.write_text(json.dumps(payload, allow_nan=False), encoding="utf-8")
+    print(f"wrote {args.out}", file=sys.stderr)
+
+
 def _arm_refusals(args: argparse.Namespace) -> None:
     """What ``simulate`` of an arm scenario does not take (yet), each with its reason."""
     from omr_freq.errors import ParameterError
@@ -1165,11 +1197,7 @@ def _arm_refusals(args: argparse.Namespace) -> None:
             f"`--controller` {args.controller!r}: the arm's scenarios take lpd (kp = wc^2, "
             "kd = 2 wc, or --kp/--kd) or npd"
         )
-    if args.plot is not None:
-        from omr_freq.figures import FIGURE_SUFFIXES
-        from omr_freq.io import check_writable
-
-        check_writable(args.plot, "--plot", FIGURE_SUFFIXES)
+    _check_outputs(args)
 
 
 def _cmd_simulate_arm(args: argparse.Namespace) -> int:
@@ -1230,6 +1258,7 @@ def _cmd_simulate_arm(args: argparse.Namespace) -> int:
 
         fig = figures.tracking_errors([res])
         print(f"wrote {figures.save(fig, args.plot, '--plot')}", file=sys.stderr)
+    _write_run(args, res, out)
     if args.json:
         print(json.dumps(out, indent=2))
     else:

@@ -448,3 +448,32 @@ def test_tf_says_it_is_deriving_only_on_a_terminal(monkeypatch, capsys) -> None:
     assert capsys.readouterr().err == ""
     assert main(["tf", "teso"]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_simulate_out_csv_is_the_result_and_json_has_every_unit(tmp_path, capsys):
+    import numpy as np
+    import pandas as pd
+
+    from omr_freq.studies.ren2020.scenarios import run_scenario
+
+    csv, js = tmp_path / "run.csv", tmp_path / "run.json"
+    assert main(["simulate", "peaking-posture", "--out", str(csv)]) == 0
+    assert f"wrote {csv}" in capsys.readouterr().err
+    assert main(["simulate", "peaking-posture", "--out", str(js), "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    frame = pd.read_csv(csv, index_col="t")
+    want = run_scenario("peaking-posture", "seso", None).to_pandas()
+    assert list(frame.columns) == list(want.columns)
+    np.testing.assert_allclose(frame.to_numpy(), want.to_numpy(), rtol=1e-15, atol=0)
+    doc = json.loads(js.read_text())
+    assert {k: doc[k] for k in printed} == printed  # the --json record, and the signals
+    assert set(doc["signal_units"]) == set(doc["signals"]) == {"t", *want.columns}
+    assert doc["signal_units"]["F_hat_x"] == "N" and doc["signal_units"]["e_dot_x"] == "m/s"
+    assert len(doc["signals"]["t"]) == len(want.index)
+
+
+def test_simulate_out_refuses_another_suffix_before_running(tmp_path, capsys):
+    assert main(["simulate", "circle", "--out", str(tmp_path / "run.txt")]) == 2
+    err = capsys.readouterr().err
+    assert "`--out` must end in .csv, .json" in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []

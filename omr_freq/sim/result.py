@@ -298,6 +298,31 @@ class SimulationResult:
                 out[f"u_{i + 1}"] = self.u[:, i]
         return out
 
+    def signal_units(self) -> dict[str, str]:
+        """The unit of every column of :meth:`signals` (and of ``t``): m and m/s on x and y, rad
+        and rad/s on theta and the arm's joints, N (N m) for forces (torques), V for the wheel
+        voltages; the gains of Eqs. (8)-(9), tau = M (qd'' - kp e - kd e') + F^, in 1/s^2 and
+        1/s."""
+
+        def per(c: str) -> tuple[str, str]:
+            return ("m", "N") if c in ("x", "y") else ("rad", "N m")
+
+        y_is_q = self.loop is not None and self.loop.observer.measured_label == "q"
+        units: dict[str, str] = {"t": "s"}
+        for c in self.channels:
+            q, f = per(c)
+            kinds = {
+                "q": q, "q_dot": f"{q}/s", "q_ddot": f"{q}/s^2", "qd": q, "qd_dot": f"{q}/s",
+                "qd_ddot": f"{q}/s^2", "e": q, "e_dot": f"{q}/s", "F": f, "F_dot": f"{f}/s",
+                "F_hat": f, "tau": f, "Kp": "1/s^2", "Kd": "1/s", "q_measured": q,
+                "q_dot_measured": f"{q}/s", "y": q if y_is_q else f"{q}/s", "F_lumped": f,
+                "tau_observer": f,
+            }  # fmt: skip
+            for name, unit in kinds.items():
+                units[f"{name}_{c}"] = unit
+        units |= {f"u_{i + 1}": "V" for i in range(3)}
+        return {k: units[k] for k in ("t", *self.signals())}
+
     def to_pandas(self) -> pd.DataFrame:
         """The signals as a DataFrame indexed by time ``t`` (s)."""
         import pandas as pd
