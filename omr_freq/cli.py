@@ -636,7 +636,13 @@ def _cmd_tf(args: argparse.Namespace) -> int:
     import sympy as sp
 
     from omr_freq.errors import ParameterError
-    from omr_freq.symbolic.derivation import SYMBOLS, derive_for, monic_form, to_latex
+    from omr_freq.symbolic.derivation import (
+        SYMBOLS,
+        derive_for,
+        measures_position,
+        monic_form,
+        to_latex,
+    )
 
     _say_tf(args)
     _refuse_not_lti(args.observer, "tf")
@@ -674,6 +680,15 @@ def _cmd_tf(args: argparse.Namespace) -> int:
         out |= _tuning_record(args.observer, tuning)
         out |= {k: sp.sstr(v, full_prec=False) for k, v in exprs.items()}
         out["disturbance_tf_latex"] = to_latex(exprs["disturbance_tf"])
+        out["units"] = {
+            "wo": "rad/s", "disturbance_tf": "N/N (F -> F^)", "input_tf": "N/N (tau -> F^)",
+            "measurement_tf": "N/m (q -> F^)" if measures_position(args.observer)
+            else "N s/m (q' -> F^)", "char_poly": "polynomial in lambda (1/s)",
+        }  # fmt: skip
+        out["config"] = {
+            "command": "tf", "observer": args.observer, "wo": args.wo,
+            **_tuning_record(args.observer, tuning), "version": __version__,
+        }  # fmt: skip
         print(json.dumps(out, indent=2))
     elif args.latex:
         for k, v in exprs.items():
@@ -1819,7 +1834,13 @@ def _cmd_describe(args: argparse.Namespace) -> int:
     amplitudes = DEFAULT_AMPLITUDES if args.amplitudes is None else args.amplitudes
     view = describe(Observer(args.observer, args.wo, tuning=tuning), amplitudes=amplitudes)
     if args.json:
-        print(json.dumps(view.to_dict(), indent=2))
+        d = view.to_dict()
+        units = {k: _QUANTITY_UNITS[k] for k in d if k in _QUANTITY_UNITS}
+        units["teso"] = {k: _QUANTITY_UNITS[k] for k in d["teso"]}
+        config = {"command": "describe", "observer": args.observer, "wo": args.wo,
+                  "fal_alpha": list(tuning.fal_alpha), "fal_delta": tuning.fal_delta,
+                  "amplitudes": list(amplitudes), "version": __version__}  # fmt: skip
+        print(json.dumps(d | {"units": units, "config": config}, indent=2))
     else:
         print(f"faleso at wo = {view.wo:g} rad/s, fal_alpha = {view.alpha}, fal_delta = "
               f"{view.delta:g} m (TESO: gain {view.teso_gain_1:.4f}, phase lag "
@@ -2026,6 +2047,41 @@ def _cmd_margins(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Units of the design and analysis quantities in the JSON of ``tune``, ``describe`` and ``tf``
+#: (the metrics' are :data:`omr_freq.analysis.metrics.UNITS`).
+_QUANTITY_UNITS = {
+    "wo": "rad/s", "kp": "1/s^2", "kd": "1/s", "Ts": "s", "noise_mm": "mm", "noise_std_N": "N",
+    "delay_margin_s": "s", "phase_margin_deg": "deg", "min_delay_margin_s": "s",
+    "min_phase_margin_deg": "deg", "max_noise_std_N": "N", "amplitude_m": "m", "fal_delta": "m",
+    "fal_alpha": "1", "gain_1": "1", "phase_lag_deg_1": "deg", "bandwidth_rad_s": "rad/s",
+    "N2": "m^(alpha_2 - 1)", "N3": "m^(alpha_3 - 1)", "peak_estimation_error_N": "N",
+}  # fmt: skip
+
+
+def _tune_record(args: argparse.Namespace, d: dict) -> dict:
+    """``tune --json``'s "units" and "config"."""
+    from dataclasses import asdict
+
+    from omr_freq.analysis.metrics import units_of
+    from omr_freq.params import RobotParams
+
+    margins = sorted({k for m in d["margins"] for k in m} - {"observer", "channel", "stable"})
+    units = {k: _QUANTITY_UNITS[k] for k in d if k in _QUANTITY_UNITS}
+    tracking = {k: _QUANTITY_UNITS.get(k) or units_of([k])[k] for k in d["tracking"]}
+    units |= {"constraints": {k: _QUANTITY_UNITS[k] for k in d["constraints"]},
+              "margins": units_of(margins), "tracking": tracking}  # fmt: skip
+    robot = _robot_file(args.robot) or RobotParams()
+    config = {
+        "command": "tune", "observer": args.observer, "Ts": args.ts, "noise_mm": args.noise_mm,
+        "constraints": {"min_delay_margin_s": args.min_delay_margin,
+                        "min_phase_margin_deg": args.min_phase_margin,
+                        "max_noise_std_N": args.max_noise_std},
+        "robot_source": str(args.robot) if args.robot is not None else "paper (Table 1)",
+        "robot": asdict(robot), "version": __version__,
+    }  # fmt: skip
+    return {"units": units, "config": config}
+
+
 def _cmd_tune(args: argparse.Namespace) -> int:
     from omr_freq.analysis.tuning import BINDING_LABELS, Constraints, tune
 
@@ -2047,7 +2103,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         print(f"wrote {save(fig, args.plot, '--plot')}", file=sys.stderr)
     d = r.to_dict()
     if args.json:
-        print(json.dumps(d, indent=2))
+        print(json.dumps(d | _tune_record(args, d), indent=2))
         return 0
     tr = r.tracking
     print(

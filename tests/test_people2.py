@@ -284,3 +284,22 @@ def test_result_config_is_json_ready() -> None:
     cfg = json.loads(json.dumps(r.config))
     assert cfg["observer"] == "reso" and cfg["controller"] == "npd" and cfg["label"] == "square"
     assert cfg["gains"]["wc"] == 2.5 and cfg["duration"] == 40.0 and cfg["version"] == __version__
+
+
+# --- tf and describe ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("name", "measured"), [("seso", "N s/m"), ("teso", "N/m")])
+def test_tf_json_has_units_and_config(capsys, name: str, measured: str) -> None:
+    d = _json(capsys, ["tf", name, "--wo", "2.5", "--json"])
+    assert d["units"]["measurement_tf"].startswith(measured) and d["units"]["wo"] == "rad/s"
+    assert d["config"] == {"command": "tf", "observer": name, "wo": 2.5,
+                           "version": __version__}  # fmt: skip
+
+
+def test_describe_json_has_a_unit_for_every_column(capsys) -> None:
+    d = _json(capsys, ["describe", "faleso", "--fal-delta", "0.02", "--json"])
+    columns = {k for k, v in d.items() if isinstance(v, float | list)}
+    assert columns <= set(d["units"]) and set(d["units"]["teso"]) == set(d["teso"])
+    assert d["units"]["amplitude_m"] == "m" and d["units"]["phase_lag_deg_1"] == "deg"
+    assert d["config"]["fal_delta"] == 0.02 and d["config"]["command"] == "describe"

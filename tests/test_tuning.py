@@ -134,6 +134,13 @@ def test_cli_tune(monkeypatch, capsys, tmp_path, mpl):
     assert d["binding"] == "max_noise_std_N" and d["noise_std_N"] <= 5.0
     assert d["delay_margin_s"] >= 0.05 and d["phase_margin_deg"] >= 45.0
     assert {"iae_xy", "mae_xy", "peak_estimation_error_N"} <= set(d["tracking"])
+    numbers = {k for k, v in d.items() if isinstance(v, float)}
+    assert numbers <= set(d["units"]) and d["units"]["kp"] == "1/s^2"
+    assert set(d["units"]["tracking"]) == set(d["tracking"])
+    assert set(d["units"]["constraints"]) == set(d["constraints"])
+    cfg = d["config"]
+    assert cfg["command"] == "tune" and cfg["observer"] == "seso" and cfg["version"]
+    assert cfg["constraints"]["max_noise_std_N"] == 5.0 and cfg["robot"]["m"] == 19.1
     assert plot.stat().st_size > 1000
     assert main(["tune", "--observer", "teso", "--min-delay-margin", "50"]) == 2
     err = capsys.readouterr().err
