@@ -1538,44 +1538,22 @@ def _montecarlo_arm(args: argparse.Namespace) -> int:
 def _montecarlo_config(
     args: argparse.Namespace, result: object, knobs: dict[str, object]
 ) -> dict[str, object]:
-    """``montecarlo --json``'s ``"config"``: the command's options that determine the numbers,
-    the campaign's draws and integrator, and the record of its base loop (robot, sampling)."""
-    from omr_freq import __version__
-    from omr_freq.sim.result import json_ready, loop_config
-
+    """``montecarlo --json``'s ``"config"``: the command's options that determine the numbers
+    and :attr:`CampaignResult.config` (the draws, the integrator, the base loop's record)."""
     c = result.campaign  # type: ignore[attr-defined]
-    loops = dict(zip(c.pairs, c.pair_loops, strict=True))
-    base = loop_config(c.base)
-    for k in ("observer", "controller", "gains", "wo"):
-        base.pop(k)
     cfg = _real_config(args, c.base.is_robot) if _sampled_asked(args) else None
-    return {
-        "command": "montecarlo",
-        "scenario": args.scenario,
-        "observers": list(c.observers),
-        "controllers": list(c.controllers),
-        "wo": {o: float(loops[(o, k)][0].observer.wo) for o, k in c.pairs},
-        "gains": {k: json_ready(loops[(o, k)][0].controller) for o, k in c.pairs},
-        "runs": args.runs,
-        "seed": args.seed,
-        "uncertainty": args.uncertainty,
-        "parameters": {k: json_ready(v) for k, v in c.parameters.items()},
-        "q0_spread": json_ready(c.q0),
-        "q_dot0_spread": json_ready(c.q_dot0),
-        "noise_redrawn": bool(c.noise),
-        "method": c.method,
-        "rtol": c.rtol,
-        "atol": c.atol,
-        "actuation": c.actuation,
-        "backend": "numba",
-        "sampled": bool(c.sampled),
-        "realistic": bool(args.realistic),
-        "allow_unstable": bool(args.allow_unstable),
-        "realism": None if cfg is None else _realism(cfg),
-        "accuracy_draws": args.accuracy,
-        "loop": base,
-        "version": __version__,
-    } | knobs
+    return (
+        {"command": "montecarlo", "scenario": args.scenario}
+        | result.config  # type: ignore[attr-defined]
+        | {
+            "uncertainty": args.uncertainty,
+            "realistic": bool(args.realistic),
+            "allow_unstable": bool(args.allow_unstable),
+            "realism": None if cfg is None else _realism(cfg),
+            "accuracy_draws": args.accuracy,
+        }
+        | knobs
+    )
 
 
 def _print_montecarlo(args: argparse.Namespace, summary: dict) -> None:

@@ -469,3 +469,18 @@ def test_cli_realistic_campaign(capsys: pytest.CaptureFixture) -> None:
     assert main([*argv, "--delay", "60"]) == 2
     err = capsys.readouterr().err
     assert "unstable at `Ts` = 0.01 s" in err and "Traceback" not in err, err
+
+
+def test_campaign_result_says_what_produced_it_and_its_units():
+    from omr_freq import __version__
+    from omr_freq.studies.ren2020.scenarios import scenario
+
+    c = mc.Campaign(scenario("sinusoid"), observers="seso", controllers="lpd",
+                    parameters={"p1": 0.1})  # fmt: skip
+    r = mc.run(c, runs=3, seed=7, executor="serial", progress=False)
+    cfg = r.config
+    assert (cfg["runs"], cfg["seed"], cfg["observers"], cfg["version"]) == (
+        3, 7, ["seso"], __version__)  # fmt: skip
+    assert cfg["parameters"] == {"p1": {"half_width": 0.1}} and cfg["method"] == c.method
+    assert set(r.units) == set(r.metric_names)
+    assert r.units["rms_estimation_error"] == "N" and r.units["iae_x"] == "m s"

@@ -794,6 +794,49 @@ class CampaignResult:
         return self.campaign.metric_names
 
     @property
+    def units(self) -> dict[str, str]:
+        """The unit of every metric (:data:`omr_freq.analysis.metrics.UNITS`; a theta channel's
+        estimation errors in N m)."""
+        from omr_freq.analysis.metrics import units_of
+
+        channels = self.campaign.channels
+        return units_of(self.metric_names, channels[0] if len(channels) == 1 else "x")
+
+    @property
+    def config(self) -> dict[str, object]:
+        """What produced the numbers, JSON-ready: the pairs with their wo and gains, the draws
+        (runs, seed, spreads), the integrator, the base loop's record (robot, sampling,
+        actuators) and the toolkit's version; ``montecarlo --json`` adds the command's options."""
+        from omr_freq import __version__
+        from omr_freq.sim.result import json_ready, loop_config
+
+        c = self.campaign
+        loops = dict(zip(c.pairs, c.pair_loops, strict=True))
+        base = loop_config(c.base)
+        for k in ("observer", "controller", "gains", "wo"):
+            base.pop(k)
+        return {
+            "observers": list(c.observers),
+            "controllers": list(c.controllers),
+            "wo": {o: float(loops[(o, k)][0].observer.wo) for o, k in c.pairs},
+            "gains": {k: json_ready(loops[(o, k)][0].controller) for o, k in c.pairs},
+            "runs": self.runs,
+            "seed": self.seed,
+            "parameters": {k: json_ready(v) for k, v in c.parameters.items()},
+            "q0_spread": json_ready(c.q0),
+            "q_dot0_spread": json_ready(c.q_dot0),
+            "noise_redrawn": bool(c.noise),
+            "method": c.method,
+            "rtol": c.rtol,
+            "atol": c.atol,
+            "actuation": c.actuation,
+            "backend": "numba",
+            "sampled": bool(c.sampled),
+            "loop": base,
+            "version": __version__,
+        }
+
+    @property
     def failure_counts(self) -> dict[tuple[str, str], int]:
         """Failed runs per pair."""
         counts = dict.fromkeys(self.campaign.pairs, 0)
