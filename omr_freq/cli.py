@@ -370,6 +370,7 @@ def build_parser() -> argparse.ArgumentParser:
         "reso, seso, geso, cascade); default the paper's three",
     )
     _add_rival_options(b, _LINEAR_RIVAL_OPTIONS)
+    _add_quiet(b)
 
     _add_simulate(sub)
     _add_loop_commands(sub)
@@ -699,6 +700,19 @@ def _cmd_tf(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_quiet(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress line on stderr (a terminal only)"
+    )
+
+
+def _say_stage(args: argparse.Namespace, message: str) -> None:
+    """On a terminal and without ``--quiet``: ``[command] message`` on stderr, before work that
+    takes seconds (the paper's derivations, a sweep, drawing)."""
+    if not args.quiet and sys.stderr.isatty():
+        print(f"[{args.command}] {message}", file=sys.stderr, flush=True)
+
+
 def _say_deriving(args: argparse.Namespace, tuning: object) -> None:
     """On a terminal and without ``--quiet``, a line on stderr before a derivation that takes
     noticeably long: the rivals' (geso with m = 4, the cascade: general gains of 5 or 6 states,
@@ -743,6 +757,7 @@ def _cmd_bode(args: argparse.Namespace) -> int:
         for name in observers:
             _refuse_not_lti(name, "bode")
     tuning = _tuning(args, observers)
+    _say_stage(args, f"deriving {', '.join(observers)} and drawing their Bode plots ...")
     fig = figures.bode_comparison(compare(wo, params=params, observers=observers, tuning=tuning))
     path = figures.save(fig, args.out, "--out")
     print(f"wrote {path}")
@@ -1708,6 +1723,7 @@ def _add_margins_command(sub: argparse._SubParsersAction) -> None:
     )
     m.add_argument("--robot", type=Path, default=None, help="robot file (TOML, [robot] table)")
     m.add_argument("--json", action="store_true", help="print the margins as JSON")
+    _add_quiet(m)
     m.add_argument(
         "--plot", type=Path, default=None, help="write |S| and |T| per channel (.png, .svg or .pdf)"
     )
@@ -1743,6 +1759,7 @@ def _add_tune_command(sub: argparse._SubParsersAction) -> None:
     )
     tn.add_argument("--robot", type=Path, default=None, help="robot file (TOML, [robot] table)")
     tn.add_argument("--json", action="store_true", help="print the choice as JSON")
+    _add_quiet(tn)
     tn.add_argument(
         "--plot",
         type=Path,
@@ -1951,6 +1968,7 @@ def _cmd_margins(args: argparse.Namespace) -> int:
         sensors = Sensors(velocity="filtered", cutoff_rad_s=args.cutoff)
     observers = OBSERVERS if args.observer == "all" else (args.observer,)
     channels = ("x", "y", "theta") if args.channel == "all" else (args.channel,)
+    _say_stage(args, "the loops' margins per observer and channel ...")
     ms = margins_table(
         observers,
         channels,
@@ -2069,6 +2087,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
         check_writable(args.plot, "--plot", FIGURE_SUFFIXES)
     cons = Constraints(args.min_delay_margin, args.min_phase_margin, args.max_noise_std)
+    _say_stage(args, f"sweeping wo for {args.observer.upper()}: margins, noise and tracking ...")
     r = tune(args.observer, args.ts, args.noise_mm, cons, params=_robot_file(args.robot))
     if args.plot is not None:
         import matplotlib

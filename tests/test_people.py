@@ -477,3 +477,22 @@ def test_simulate_out_refuses_another_suffix_before_running(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "`--out` must end in .csv, .json" in err and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("argv", "line"),
+    [
+        (["bode", "--out", "{tmp}/b.png"], "[bode] deriving teso, reso, seso and drawing"),
+        (["margins", "--observer", "seso", "--json"], "[margins] the loops' margins"),
+    ],
+)
+def test_slow_commands_say_what_they_do_on_a_terminal(monkeypatch, capsys, tmp_path, argv, line):
+    """Commands of a few seconds print one line on stderr on a terminal, none with --quiet."""
+    from omr_freq import cli
+
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    monkeypatch.setattr(cli.sys.stderr, "isatty", lambda: True, raising=False)
+    assert main(argv) == 0
+    assert capsys.readouterr().err.startswith(line)
+    assert main([*argv, "--quiet"]) == 0
+    assert line not in capsys.readouterr().err
