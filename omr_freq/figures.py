@@ -855,53 +855,76 @@ def save_many(
 
     Drawing is most of a report's figure time (0.1-1 s per figure, in matplotlib) and each figure
     is independent, so on Linux with more than one core a forked child draws every second figure
-    while this process draws the others (the child shares the figures without copying them). A
-    figure the child did not write (it failed, or it is still busy :data:`CHILD_GRACE` times
-    this process's own drawing time after it, and is stopped) is drawn again here, so an error is
-    raised from this process.
+    while this process draws the others (the child shares the figures without copying them) and
+    says through a pipe which ones it wrote. A figure it did not write (it failed, or it was
+    still busy :data:`CHILD_GRACE` times this process's own drawing time after it and was
+    stopped) is drawn again here, so an error is raised from this process; where the fork fails,
+    this process draws them all.
     """
     directory = Path(directory)
     paths = {key: directory / f"{key}.{suffix}" for key in figs}
     items = list(figs.items())
-    if len(items) < 2 or sys.platform != "linux" or (os.cpu_count() or 1) < 2:
-        for key, fig in items:
-            save(fig, paths[key])
-        return paths
     theirs, ours = items[1::2], items[0::2]
-    pid = os.fork()
-    if pid == 0:  # the child: draw, then leave at once (no atexit handlers of the parent's)
-        code = 0
-        try:
-            for key, fig in theirs:
-                save(fig, paths[key])
-        except BaseException:  # the parent draws it again and raises its error
-            code = 1
-        finally:
-            os._exit(code)
+    child = None
+    if len(items) > 1 and sys.platform == "linux" and (os.cpu_count() or 1) > 1:
+        child = _fork_saver(theirs, paths)
+    if child is None:
+        theirs, ours = [], items
     start = time.perf_counter()
+    written: set[str] = set()
     try:
         for key, fig in ours:
             save(fig, paths[key])
     finally:
-        ok = _reap(pid, deadline=time.perf_counter() + CHILD_GRACE * (time.perf_counter() - start))
-    if not ok:
-        for key, fig in theirs:
-            if not paths[key].exists():
-                save(fig, paths[key])
+        if child is not None:
+            own = time.perf_counter() - start
+            written = _reap(*child, deadline=time.perf_counter() + CHILD_GRACE * own)
+    for key, fig in theirs:
+        if key not in written:
+            for stale in directory.glob(f".{paths[key].name}.*.tmp"):  # a stopped child's
+                stale.unlink(missing_ok=True)
+            save(fig, paths[key])
     return paths
 
 
-def _reap(pid: int, deadline: float) -> bool:
+def _fork_saver(items: list[tuple[str, Figure]], paths: dict[str, Path]) -> tuple[int, int] | None:
+    """A forked child that saves ``items`` and writes each key to a pipe once its file is whole;
+    (pid, the pipe's read end), or None if the fork failed."""
+    r, w = os.pipe()
+    try:
+        pid = os.fork()
+    except OSError:
+        os.close(r)
+        os.close(w)
+        return None
+    if pid == 0:  # the child: draw, then leave at once (no atexit handlers of the parent's)
+        code = 0
+        try:
+            os.close(r)
+            for key, fig in items:
+                save(fig, paths[key])
+                os.write(w, f"{key}\n".encode())
+        except BaseException:  # the parent draws the rest and raises its error
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(w)
+    return pid, r
+
+
+def _reap(pid: int, pipe: int, deadline: float) -> set[str]:
     """Wait for the child ``pid`` until ``deadline`` (perf_counter, at least CHILD_MIN_WAIT_S from
-    now); stop it if it is still running then (a child can only hang on a lock another thread of
-    this process held at the fork). True if it exited with status 0."""
+    now) and stop it if it is still running then (a child can only hang on a lock another
+    thread of this process held at the fork); the keys it reported written."""
     deadline = max(deadline, time.perf_counter() + CHILD_MIN_WAIT_S)
-    while True:
-        done, status = os.waitpid(pid, os.WNOHANG)
-        if done:
-            return os.waitstatus_to_exitcode(status) == 0
-        if time.perf_counter() > deadline:
-            os.kill(pid, signal.SIGKILL)
-            os.waitpid(pid, 0)
-            return False
-        time.sleep(0.005)
+    try:
+        while not os.waitpid(pid, os.WNOHANG)[0]:
+            if time.perf_counter() > deadline:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+                break
+            time.sleep(0.005)
+    except ChildProcessError:  # reaped elsewhere (SIGCHLD ignored): the pipe still tells
+        pass
+    with os.fdopen(pipe, "rb") as fh:  # the child has exited: the pipe ends here
+        return set(fh.read().decode().splitlines())

@@ -14,13 +14,14 @@ from __future__ import annotations
 import datetime as _dt
 import importlib.metadata
 import math
+import pickle
 import platform
 import re
 import subprocess
 import tempfile
 import textwrap
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import BrokenExecutor
+from concurrent.futures import Future
 from pathlib import Path
 from types import MappingProxyType
 
@@ -34,7 +35,7 @@ from omr_freq.analysis.margins import LoopMargins
 from omr_freq.analysis.noise import EqualNoiseComparison, SensorModel
 from omr_freq.analysis.stability import THEOREM1_DERIVATION, THEOREM2_DERIVATION, BoundCheck
 from omr_freq.campaigns.montecarlo import CampaignResult
-from omr_freq.campaigns.runner import default_executor
+from omr_freq.campaigns.runner import abandon, default_executor
 from omr_freq.errors import ReportError
 from omr_freq.io import atomic_path, check_writable
 from omr_freq.ledger import DIMENSIONLESS
@@ -1856,54 +1857,86 @@ def build_report(
     ReportError
         If typst fails; no file is left at ``out``.
     """
-    import typst
-
     out = check_writable(out)
     design = resolve_design(wo, design)
     say = progress or (lambda _msg: None)
-    params = design.robot
-    with tempfile.TemporaryDirectory(prefix="omr_freq_report_") as tmp:
+    with tempfile.TemporaryDirectory(prefix="omr_freq_report_", ignore_cleanup_errors=True) as tmp:
         tmpdir = Path(tmp)
-        # The rivals' chapter is a third of the work and needs nothing else: a pool worker
-        # computes it and draws its figures while this process does the rest (the other worker
-        # takes the campaigns' chunks).
-        rv_future = default_executor().submit(_rivals_chapter, design, tmpdir)
-        say("deriving and analysing the observers")
-        cmp = compare(design.wo, params=params)
-        sweep = sweep_wo(np.logspace(-1, 3, 25), params=params)
-        say("evaluating the claims ledger (simulates the time-domain scenarios)")
-        claims = evaluate_claims(progress=lambda cid: say(f"  claim {cid}"), design=design)
-        say("running the observer x controller matrix and the theorem checks")
-        td = experiments.time_domain(design)
-        say("discrete observers, the noise trade-off and the sampled-data robot")
-        rr = experiments.real_robot(design=design)
-        say("robustness campaigns (compiled loop)")
-        mc = experiments.robustness(progress=say, design=design)
-        mc_acc = experiments.campaign_accuracy(mc, _ACCURACY_RUNS)
-        say("loop margins, delay limits, choosing wo")
-        loop = loop_chapter(design)
-        say("the two-link arm (its own scenarios)")
-        arm = arm_results()
-        say("drawing figures")
-        figs, td_captions = _report_figures(cmp, sweep, td, rr, mc, loop)
-        paths = {key: path.name for key, path in figures.save_many(figs, tmpdir).items()}
-        say("the paper's rivals (computed alongside, in a worker process)")
+        rv_future = _start_rivals(design, tmpdir)
         try:
-            rv, rv_paths = rv_future.result()
-        except BrokenExecutor:  # the worker died (killed, out of memory): compute it here
-            rv, rv_paths = _rivals_chapter(design, tmpdir)
-        src = tmpdir / "report.typ"
-        src.write_text(
-            typst_source(
-                paths | rv_paths, claims, cmp, params, td, rr, mc, td_captions, mc_acc, loop,
-                design, rv, arm,
-            ),
-            encoding="utf-8",
-        )  # fmt: skip
-        say("compiling the PDF with typst")
-        with atomic_path(out) as tmp_pdf:
-            try:
-                typst.compile(str(src), output=str(tmp_pdf), root=str(tmpdir))
-            except Exception as exc:  # typst raises its own error types
-                raise ReportError(f"typst could not compile the report: {exc}") from exc
+            return _build(out, design, say, tmpdir, rv_future)
+        except BaseException:
+            if rv_future is not None:
+                abandon(rv_future)  # not left running (and waited for at exit) after a failure
+            raise
+
+
+def _start_rivals(design: RobotDesign, directory: Path) -> Future | None:
+    """The rivals' chapter is a third of the work and needs nothing else: a pool worker computes
+    it and draws its figures while this process does the rest (the other worker takes the
+    campaigns' chunks). None (computed here, later) for a design that cannot be sent to it."""
+    try:
+        pickle.dumps(design)
+    except Exception:  # a user's robot class defined where pickle cannot find it
+        return None
+    return default_executor().submit(_rivals_chapter, design, directory)
+
+
+def _rivals_here_or_there(
+    future: Future | None, design: RobotDesign, directory: Path
+) -> tuple[RivalsResults, dict[str, str]]:
+    """The worker's rivals chapter; computed in this process if there is no worker's, or it
+    failed in any way (a dead worker, a result that does not unpickle, an error of the chapter's
+    own, which is then raised from here)."""
+    if future is not None:
+        try:
+            return future.result()
+        except Exception:  # recomputed below, where its error (if any) is raised
+            pass
+    return _rivals_chapter(design, directory)
+
+
+def _build(
+    out: Path, design: RobotDesign, say: Callable[[str], None], tmpdir: Path,
+    rv_future: Future | None,
+) -> Path:  # fmt: skip
+    """:func:`build_report`'s work inside its temporary directory."""
+    import typst
+
+    params = design.robot
+    say("deriving and analysing the observers")
+    cmp = compare(design.wo, params=params)
+    sweep = sweep_wo(np.logspace(-1, 3, 25), params=params)
+    say("evaluating the claims ledger (simulates the time-domain scenarios)")
+    claims = evaluate_claims(progress=lambda cid: say(f"  claim {cid}"), design=design)
+    say("running the observer x controller matrix and the theorem checks")
+    td = experiments.time_domain(design)
+    say("discrete observers, the noise trade-off and the sampled-data robot")
+    rr = experiments.real_robot(design=design)
+    say("robustness campaigns (compiled loop)")
+    mc = experiments.robustness(progress=say, design=design)
+    mc_acc = experiments.campaign_accuracy(mc, _ACCURACY_RUNS)
+    say("loop margins, delay limits, choosing wo")
+    loop = loop_chapter(design)
+    say("the two-link arm (its own scenarios)")
+    arm = arm_results()
+    say("drawing figures")
+    figs, td_captions = _report_figures(cmp, sweep, td, rr, mc, loop)
+    paths = {key: path.name for key, path in figures.save_many(figs, tmpdir).items()}
+    say("the paper's rivals (computed alongside, in a worker process)")
+    rv, rv_paths = _rivals_here_or_there(rv_future, design, tmpdir)
+    src = tmpdir / "report.typ"
+    src.write_text(
+        typst_source(
+            paths | rv_paths, claims, cmp, params, td, rr, mc, td_captions, mc_acc, loop,
+            design, rv, arm,
+        ),
+        encoding="utf-8",
+    )  # fmt: skip
+    say("compiling the PDF with typst")
+    with atomic_path(out) as tmp_pdf:
+        try:
+            typst.compile(str(src), output=str(tmp_pdf), root=str(tmpdir))
+        except Exception as exc:  # typst raises its own error types
+            raise ReportError(f"typst could not compile the report: {exc}") from exc
     return out

@@ -340,3 +340,20 @@ def test_save_many_stops_a_child_that_hangs_and_draws_its_figures(tmp_path, monk
     paths = figures.save_many(figs, tmp_path)
     assert time.perf_counter() - t0 < 30.0
     assert all(p.exists() for p in paths.values())
+
+
+def test_save_many_does_not_take_an_old_file_for_the_childs(tmp_path):
+    (tmp_path / "f1.svg").write_text("STALE")
+    figs = {f"f{k}": _line_figure(k) for k in range(4)}
+    figs["f1"].add_artist(_Broken())
+    with pytest.raises(RuntimeError, match="cannot be drawn"):
+        figures.save_many(figs, tmp_path)
+    assert (tmp_path / "f1.svg").read_text() == "STALE"  # untouched, and the error raised
+
+
+def test_save_many_leaves_no_temporary_file_of_a_stopped_child(tmp_path, monkeypatch):
+    monkeypatch.setattr(figures, "CHILD_MIN_WAIT_S", 0.5)
+    figs = {f"f{k}": _line_figure(k) for k in range(4)}
+    figs["f3"].add_artist(_HangsInAChild())
+    figures.save_many(figs, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"f{k}.svg" for k in range(4)]

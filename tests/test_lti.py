@@ -279,3 +279,19 @@ BAD_OTHER = [
 def test_bad_observer_or_channel(call, exc: type[Exception], match: str) -> None:
     with pytest.raises(exc, match=match):
         call()
+
+
+def test_numeric_matrices_keep_float_entries_exact_and_refuse_complex_values():
+    wo = wo_
+    third = sp.Float(1 / 3)
+    m = sp.Matrix([[third * wo, 2], [0, sp.sqrt(wo - 10)]])
+    got = lti._matrix(m[:1, :], {wo: 3.0}, "test row")
+    assert got.tolist() == [[float(third * 3.0), 2.0]]  # not 0.333333333333333 * 3
+    with pytest.raises(SymbolicError, match="not real and finite"):
+        lti._matrix(m, {wo: 5.0}, "test matrix")
+
+
+def test_lti_objects_carry_the_canonical_name():
+    assert lti.disturbance_tf("TESO", 5.0).name == "teso"
+    assert lti.observer_ss("Seso", 5.0).name == "seso_x"
+    assert lti.measurement_tf("RESO", 5.0).name == "reso_noise"

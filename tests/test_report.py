@@ -501,3 +501,53 @@ def test_unit_tables_compile(cmp):
     src = report._frequency_table(cmp) + report._bounds_table([bc])
     src += report._pid_table([["TESO", "1", "2", "3", "1"]])
     typst.compile(src.encode(), format="svg")
+
+
+def test_a_failed_build_stops_the_rivals_worker(tmp_path, monkeypatch):
+    import time
+
+    from omr_freq.campaigns.runner import default_executor
+
+    started = []
+
+    def start(design, directory):
+        started.append(default_executor().submit(time.sleep, 60))
+        return started[0]
+
+    def fail(*args, **kwargs):
+        raise ReportError("a chapter failed")
+
+    monkeypatch.setattr(report, "_start_rivals", start)
+    monkeypatch.setattr(report, "_build", fail)
+    t0 = time.perf_counter()
+    with pytest.raises(ReportError, match="a chapter failed"):
+        report.build_report(tmp_path / "r.pdf")
+    assert time.perf_counter() - t0 < 30.0
+    assert default_executor().submit(sum, [1, 2]).result(timeout=60) == 3  # a pool again
+
+
+def test_the_rivals_chapter_is_computed_here_when_the_worker_cannot(tmp_path, monkeypatch):
+    from concurrent.futures import Future
+
+    from omr_freq.studies.ren2020.design import PAPER_DESIGN
+
+    here = []
+    monkeypatch.setattr(report, "_rivals_chapter", lambda d, p: here.append(d) or ("rv", {}))
+    broken: Future = Future()
+    broken.set_exception(RuntimeError("the worker died"))
+    assert report._rivals_here_or_there(broken, PAPER_DESIGN, tmp_path) == ("rv", {})
+    assert report._rivals_here_or_there(None, PAPER_DESIGN, tmp_path) == ("rv", {})
+    assert here == [PAPER_DESIGN, PAPER_DESIGN]
+
+
+def test_a_design_pickle_cannot_send_stays_in_this_process(tmp_path):
+    from dataclasses import replace
+
+    from omr_freq.params import RobotParams
+    from omr_freq.studies.ren2020.design import PAPER_DESIGN
+
+    class LocalRobot(RobotParams):  # defined in a function: pickle cannot find it
+        pass
+
+    design = replace(PAPER_DESIGN, robot=LocalRobot())
+    assert report._start_rivals(design, tmp_path) is None

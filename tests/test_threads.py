@@ -21,3 +21,14 @@ def test_one_blas_thread_inside_and_restored_after() -> None:
         before = _blas_threads()
         assert inside() == {1}
         assert _blas_threads() == before
+
+
+def test_a_users_thread_count_wins(monkeypatch) -> None:
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+
+    @one_blas_thread
+    def inside() -> set[int]:
+        return _blas_threads()
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        assert inside() == {2}

@@ -52,6 +52,7 @@ __all__ = [
     "RETRIES",
     "Chunk",
     "ExecutorLike",
+    "abandon",
     "chunk_bounds",
     "default_executor",
     "execute",
@@ -135,6 +136,9 @@ def worker_count(executor: ExecutorLike) -> int:
 
 _POOL: dict[str, ProcessPoolExecutor] = {}  # the shared pool, made on first use
 _POOL_LOCK = threading.Lock()
+# A forked child (a pool worker, a figure-drawing child, a user's fork) has its parent's pool
+# object but none of its threads: it must make its own.
+os.register_at_fork(after_in_child=_POOL.clear)
 
 
 def _worker_init() -> None:
@@ -167,6 +171,18 @@ def default_executor() -> ProcessPoolExecutor:
                 atexit.register(_shutdown_pool)
             _POOL["pool"] = _new_pool(max(1, os.cpu_count() or 1))
         return _POOL["pool"]
+
+
+def abandon(future: Future) -> None:
+    """Give up ``future`` of the shared pool (:func:`default_executor`): cancelled if it has not
+    started, else the pool's workers are stopped now (the next use makes a new pool), so that a
+    caller that fails does not wait at exit for work nobody will read."""
+    if future.cancel() or future.done():
+        return
+    with _POOL_LOCK:
+        pool = _POOL.pop("pool", None)
+    if pool is not None:
+        _terminate(pool)
 
 
 def _is_broken(pool: ProcessPoolExecutor) -> bool:

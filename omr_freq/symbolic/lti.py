@@ -103,14 +103,24 @@ def _numeric_matrix(m: sp.ImmutableMatrix, symbols: tuple[sp.Symbol, ...]) -> Ca
     """``m`` as a NumPy function of ``symbols`` (one lambdify per matrix, not a substitution per
     call: the sampled loops and the rivals' sweeps evaluate the same realization thousands of
     times)."""
-    return sp.lambdify(symbols, m, modules="numpy")
+    # A Float entry would be printed with 15 digits; as an exact rational it keeps all of its 53
+    # bits (the derivations hold none today).
+    exact = m.xreplace({f: sp.Rational(f) for f in m.atoms(sp.Float)})
+    return sp.lambdify(symbols, exact, modules="numpy")
 
 
 def _matrix(m: sp.Matrix, subs: dict[sp.Symbol, float], what: str) -> np.ndarray:
     _check_numeric(m, what, set(subs))
     symbols = tuple(sorted(subs, key=str))
     fn = _numeric_matrix(sp.ImmutableMatrix(m), symbols)
-    return np.array(fn(*(subs[x] for x in symbols)), dtype=float).reshape(m.shape)
+    with np.errstate(all="ignore"):
+        out = np.array(fn(*(subs[x] for x in symbols)), dtype=complex).reshape(m.shape)
+    if not (np.all(np.isfinite(out)) and np.all(out.imag == 0.0)):
+        raise SymbolicError(
+            f"{what} is not real and finite at {', '.join(f'{k} = {v!r}' for k, v in subs.items())}"
+            "; check the values (a negative or zero where the derivation needs a positive one)"
+        )
+    return np.ascontiguousarray(out.real)
 
 
 def _M(params: RobotParams | None, channel: Channel) -> float:
@@ -151,7 +161,11 @@ def _derived_tf(
     d, subs = _derived(observer, wo, tuning, params, channel)
     tag = "" if channel is None else f"_{channel}"
     return sympy_to_tf(
-        getattr(d, expr), subs, name=observer + suffix, inputs=signal + tag, outputs="F_hat" + tag
+        getattr(d, expr),
+        subs,
+        name=d.spec.name + suffix,
+        inputs=signal + tag,
+        outputs="F_hat" + tag,
     )
 
 
@@ -184,7 +198,7 @@ def disturbance_ss(
         _matrix(A * E, subs, "error dynamics A E"),
         _matrix(M * e_d, subs, "output row"),
         _matrix(sp.Matrix([[1 + M * E[k]]]), subs, "feedthrough"),
-        name=f"{observer}_ss",
+        name=f"{d.spec.name}_ss",
         inputs="F",
         outputs="F_hat",
         states=[str(x) for x in d.spec.errors],
@@ -208,7 +222,7 @@ def error_ss(
         _matrix(d.error_E, subs, "error dynamics E"),
         np.eye(A.shape[0]),
         np.zeros((A.shape[0], 1)),
-        name=f"{observer}_error",
+        name=f"{d.spec.name}_error",
         inputs="Fdot",
         outputs=[str(x) for x in d.spec.errors],
         states=[str(x) for x in d.spec.errors],
@@ -246,10 +260,11 @@ def observer_ss(
     """
     import control as ct
 
-    real = derive_for(observer, tuning).realization_wo
+    d = derive_for(observer, tuning)
+    real = d.realization_wo
     return ct.ss(
         *observer_matrices(observer, wo, params, channel, tuning),
-        name=f"{observer}_{channel}",
+        name=f"{d.spec.name}_{channel}",
         inputs=[f"y_{channel}", f"tau_{channel}"],
         outputs=f"F_hat_{channel}",
         states=[f"{x}_{channel}" for x in real.states],
@@ -299,7 +314,7 @@ def disturbance_tf_mimo(
     return ct.tf(
         num,
         den,
-        name=f"{observer}_mimo",
+        name=f"{g.name}_mimo",
         inputs=[f"F_{c}" for c in CHANNELS],
         outputs=[f"F_hat_{c}" for c in CHANNELS],
     )
