@@ -1540,13 +1540,7 @@ def _montecarlo_arm(args: argparse.Namespace) -> int:
         return 0
     print(f"{args.scenario}: {args.runs} runs, seed {args.seed}, +-{100 * args.uncertainty:g} % "
           f"on {', '.join(ARM_UNCERTAINTY)}")  # fmt: skip
-    for pair, stats in summary["pairs"].items():
-        cells = "  ".join(
-            f"{k} {v['median']:.4g} [{v['q05']:.4g}, {v['q95']:.4g}] {summary['units'][k]}"
-            for k, v in stats.items()
-        )
-        print(f"  {pair:9s} {cells}")
-    print(f"  (median [5 %, 95 %]; failed runs: {summary['failed_runs']})")
+    _print_pairs(summary)
     return 0
 
 
@@ -1571,6 +1565,17 @@ def _montecarlo_config(
     )
 
 
+def _print_pairs(summary: dict) -> None:
+    """A campaign summary's line per pair: each metric's median and 5-95 % band, with units."""
+    for pair, stats in summary["pairs"].items():
+        cells = "  ".join(
+            f"{k} {v['median']:.4g} [{v['q05']:.4g}, {v['q95']:.4g}] {summary['units'][k]}"
+            for k, v in stats.items()
+        )
+        print(f"  {pair:9s} {cells}")
+    print(f"  (median [5 %, 95 %]; failed runs: {summary['failed_runs']})")
+
+
 def _print_montecarlo(args: argparse.Namespace, summary: dict) -> None:
     where = ""
     if "sampled" in summary:
@@ -1580,13 +1585,7 @@ def _print_montecarlo(args: argparse.Namespace, summary: dict) -> None:
         f"{args.scenario}{where}: {args.runs} runs, seed {args.seed}, "
         f"+-{100 * args.uncertainty:g} % on m, Iv, p1"
     )
-    for pair, stats in summary["pairs"].items():
-        cells = "  ".join(
-            f"{k} {v['median']:.4g} [{v['q05']:.4g}, {v['q95']:.4g}] {summary['units'][k]}"
-            for k, v in stats.items()
-        )
-        print(f"  {pair:9s} {cells}")
-    print(f"  (median [5 %, 95 %]; failed runs: {summary['failed_runs']})")
+    _print_pairs(summary)
     it = summary["integrator"]
     print(f"  integrator: {it['method']} rtol {it['rtol']:g} atol {it['atol']:g}")
     if "accuracy" in summary:
@@ -1625,6 +1624,18 @@ def _robot_file(path: Path | None) -> object:
     """The robot of a robot file as RobotParams (None: the paper's robot), read by
     :func:`omr_freq.robotfile.load_robot_file` (its errors name the file, the key and the fix)."""
     return None if path is None else _load_robot(path).robot
+
+
+def _robot_record(path: Path | None, robot: object) -> dict[str, object]:
+    """The JSON config's robot: where it came from and its values (``robot`` None: the paper's)."""
+    from dataclasses import asdict
+
+    from omr_freq.params import RobotParams
+
+    return {
+        "robot_source": str(path) if path is not None else "paper (Table 1)",
+        "robot": asdict(robot or RobotParams()),  # type: ignore[call-overload]
+    }
 
 
 def _load_robot(path: Path | None) -> object:
@@ -1969,13 +1980,14 @@ def _cmd_margins(args: argparse.Namespace) -> int:
     observers = OBSERVERS if args.observer == "all" else (args.observer,)
     channels = ("x", "y", "theta") if args.channel == "all" else (args.channel,)
     _say_stage(args, "the loops' margins per observer and channel ...")
+    robot = _robot_file(args.robot)
     ms = margins_table(
         observers,
         channels,
         args.wo,
         args.kp,
         args.kd,
-        params=_robot_file(args.robot),
+        params=robot,
         Ts=args.ts,
         design=args.design,
         delay_samples=args.delay_samples,
@@ -2001,16 +2013,12 @@ def _cmd_margins(args: argparse.Namespace) -> int:
             "delay_samples": args.delay_samples,
             "velocity_cutoff_rad_s": args.cutoff,
         }
-        from dataclasses import asdict
-
         from omr_freq import __version__
         from omr_freq.analysis.metrics import units_of
-        from omr_freq.params import RobotParams
 
         records = [m.to_dict() for m in ms]
         numbers = [k for r in records for k in r if k not in ("observer", "channel", "stable")]
         units = units_of(dict.fromkeys(numbers))
-        robot = _robot_file(args.robot) or RobotParams()
         config = {
             "command": "margins",
             "observers": list(observers),
@@ -2020,8 +2028,7 @@ def _cmd_margins(args: argparse.Namespace) -> int:
             "gains": {"Kp": args.kp, "Kd": args.kd},
             "velocity": "filtered" if args.cutoff is not None else "measured",
             "broken_at": "plant input",
-            "robot_source": str(args.robot) if args.robot is not None else "paper (Table 1)",
-            "robot": asdict(robot),  # type: ignore[call-overload]
+            **_robot_record(args.robot, robot),
             "version": __version__,
         }
         out = {"margins": records, "settings": settings, "units": units, "config": config}
@@ -2054,26 +2061,21 @@ _QUANTITY_UNITS = {
 }  # fmt: skip
 
 
-def _tune_record(args: argparse.Namespace, d: dict) -> dict:
-    """``tune --json``'s "units" and "config"."""
-    from dataclasses import asdict
-
+def _tune_record(args: argparse.Namespace, d: dict, robot: object) -> dict:
+    """``tune --json``'s "units" and "config" (``robot``: the file's, None for the paper's)."""
     from omr_freq.analysis.metrics import units_of
-    from omr_freq.params import RobotParams
 
     margins = sorted({k for m in d["margins"] for k in m} - {"observer", "channel", "stable"})
     units = {k: _QUANTITY_UNITS[k] for k in d if k in _QUANTITY_UNITS}
     tracking = {k: _QUANTITY_UNITS.get(k) or units_of([k])[k] for k in d["tracking"]}
     units |= {"constraints": {k: _QUANTITY_UNITS[k] for k in d["constraints"]},
               "margins": units_of(margins), "tracking": tracking}  # fmt: skip
-    robot = _robot_file(args.robot) or RobotParams()
     config = {
         "command": "tune", "observer": args.observer, "Ts": args.ts, "noise_mm": args.noise_mm,
         "constraints": {"min_delay_margin_s": args.min_delay_margin,
                         "min_phase_margin_deg": args.min_phase_margin,
                         "max_noise_std_N": args.max_noise_std},
-        "robot_source": str(args.robot) if args.robot is not None else "paper (Table 1)",
-        "robot": asdict(robot), "version": __version__,
+        **_robot_record(args.robot, robot), "version": __version__,
     }  # fmt: skip
     return {"units": units, "config": config}
 
@@ -2088,7 +2090,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         check_writable(args.plot, "--plot", FIGURE_SUFFIXES)
     cons = Constraints(args.min_delay_margin, args.min_phase_margin, args.max_noise_std)
     _say_stage(args, f"sweeping wo for {args.observer.upper()}: margins, noise and tracking ...")
-    r = tune(args.observer, args.ts, args.noise_mm, cons, params=_robot_file(args.robot))
+    robot = _robot_file(args.robot)
+    r = tune(args.observer, args.ts, args.noise_mm, cons, params=robot)
     if args.plot is not None:
         import matplotlib
 
@@ -2100,7 +2103,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         print(f"wrote {save(fig, args.plot, '--plot')}", file=sys.stderr)
     d = r.to_dict()
     if args.json:
-        print(json.dumps(d | _tune_record(args, d), indent=2))
+        print(json.dumps(d | _tune_record(args, d, robot), indent=2))
         return 0
     tr = r.tracking
     print(
