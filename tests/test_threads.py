@@ -3,6 +3,7 @@ afterwards."""
 
 from __future__ import annotations
 
+import pytest
 from threadpoolctl import threadpool_info, threadpool_limits
 
 from omr_freq.threads import one_blas_thread
@@ -30,5 +31,9 @@ def test_a_users_thread_count_wins(monkeypatch) -> None:
     def inside() -> set[int]:
         return _blas_threads()
 
+    with threadpool_limits(limits=2, user_api="blas"):
+        two = _blas_threads()  # what a limit of 2 gives on this machine
+    if two == {1}:
+        pytest.skip("this BLAS runs one thread at most here: a count of 2 cannot be seen")
     with threadpool_limits(limits=1, user_api="blas"):
-        assert inside() == {2}
+        assert inside() == two
