@@ -133,6 +133,13 @@ def single() -> dict:
         solve(loop, opts)
         sec, r = _median_time(lambda o=opts: solve(loop, o), 200)
         add("compiled: SimulationResult", sec, r.q, 200, _note(tol), r)
+    # The rows above solve a loop packed once (Loop.memo), as the interconnect rows simulate a
+    # system built once; what packing a new loop costs is this row.
+    sec, pk = _median_time(lambda: pack(loop), 200)
+    rows.append({
+        "path": "compiled: packing a new loop", "median_s": sec, "min_s": _MIN[id(pk)],
+        "repeats": 200, "note": "once per Loop (Loop.memo)", "max_q_error_m": None,
+    })  # fmt: skip
     one = batch_of(loop, [loop.true_plant], [loop.q0], [loop.q_dot0])
     sec, m = _median_time(lambda: batch_metrics(one, _options(ENGINE_TOL)), 200)
     rows.append({
@@ -303,7 +310,8 @@ def main() -> int:
         tmp = fh.name
     os.replace(tmp, reports / "benchmarks.json")
 
-    print(f"single run: {s['case']}; accuracy vs {s['reference']}")
+    print(f"single run: {s['case']}; accuracy vs {s['reference']}; systems built and loops "
+          "packed once, outside the timed calls")  # fmt: skip
     print(f"{'path':32} {'settings':27} {'median':>10} {'min':>9} {'x interc.':>9} "
           f"{'(min)':>6} {'max|dq| m':>9}")  # fmt: skip
     for r in s["rows"]:

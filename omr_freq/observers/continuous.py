@@ -318,17 +318,22 @@ class Observer:
 
         For SESO, z_2(0) = x^_2(0) - wo (y(0) - x^_1(0)): the realization state is not the estimate,
         and setting it to zero would start F^ at -M wo x~1(0) instead of at ``F_hat0``.
+
+        ``y0`` of shape ``(n_ch,)`` gives ``(n_ch * order,)``; ``(R, n_ch)`` (R runs' measurements,
+        a campaign's) gives ``(R, n_ch * order)``, each row what its measurement alone gives.
         """
         y0 = np.asarray(y0, dtype=float)
         n = len(self.channels)
-        if y0.shape != (n,):
-            raise ParameterError(f"`y0` must have shape ({n},), got {y0.shape}")
+        if y0.ndim not in (1, 2) or y0.shape[-1] != n:
+            raise ParameterError(f"`y0` must have shape ({n},) or (runs, {n}), got {y0.shape}")
         to_state, _ = _maps(*derivation_key(self.name, self.tuning))
         est = self.initial_estimates()
-        z = np.empty((n, self.order))
+        Y = y0.reshape(-1, n)
+        z = np.empty((Y.shape[0], n, self.order))
         for j in range(n):
-            z[j] = np.asarray(to_state(list(est[:, j]), y0[j], self.wo), dtype=float)
-        return z.reshape(-1)
+            for i, v in enumerate(to_state(list(est[:, j]), Y[:, j], self.wo)):
+                z[:, j, i] = v  # a map free of y gives a number: the same for every run
+        return z.reshape(*y0.shape[:-1], n * self.order)
 
     def estimates(self, z: ArrayLike, y: ArrayLike) -> NDArray[np.float64]:
         """The paper's estimates x^ from realization states, shape ``(order, n_ch[, N])``."""

@@ -147,7 +147,7 @@ def batch_of(
         P[:, start : start + pieces.shape[1]] = pieces
     obs = loop.observer
     y0 = q0 if obs.measured_label == "q" else q_dot0
-    z0 = np.stack([obs.initial_state(y0[r]) for r in range(R)]) if R else np.zeros((0, 0))
+    z0 = obs.initial_state(y0) if R else np.zeros((0, 0))
     x0 = np.concatenate([q0, q_dot0, z0.reshape(R, -1)], axis=1) if R else np.zeros((0, 0))
     return Batch(loop=loop, ix=ix, P=P, x0=np.ascontiguousarray(x0), edges=base.edges)
 

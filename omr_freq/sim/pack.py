@@ -225,23 +225,24 @@ def _theta_free(bp: Array, bc: Array) -> tuple[Array, bool]:
     """
     pr = np.einsum("aij,qjk->aqik", bp, bc)  # part a of B_1 times part q of C
     const = pr[2, 2] + 0.5 * (pr[0, 0] + pr[1, 1])
-    varying = np.stack([pr[0, 2] + pr[2, 0], pr[1, 2] + pr[2, 1], pr[0, 0] - pr[1, 1],
-                        pr[0, 1] + pr[1, 0]])  # fmt: skip
+    varying = (pr[0, 2] + pr[2, 0], pr[1, 2] + pr[2, 1], pr[0, 0] - pr[1, 1], pr[0, 1] + pr[1, 0])
     scale = max(float(np.abs(const).max()), 1e-300)
-    return const, bool(np.abs(varying).max() <= 1e-13 * scale)
+    return const, max(float(np.abs(v).max()) for v in varying) <= 1e-13 * scale
 
 
-def nominal_parts(loop: Loop) -> tuple[Array, Array]:
+def nominal_parts(loop: Loop) -> tuple[Array, Array, tuple[Array, bool]]:
     """B and B^-1 of the loop's nominal model as cos/sin/constant parts (the observer's and the
-    controller's: the same for every plant a campaign draws)."""
+    controller's: the same for every plant a campaign draws), and the observer's force map
+    B_nominal B_nominal^-1 as :func:`_theta_free` gives it."""
     nominal = loop.observer.params
-    return affine_in_angle(input_matrix, nominal), affine_in_angle(input_matrix_inv, nominal)
+    bo, bci = affine_in_angle(input_matrix, nominal), affine_in_angle(input_matrix_inv, nominal)
+    return bo, bci, _theta_free(bo, bci)
 
 
 def actuation_block(
     loop: Loop,
     plant: RobotParams | PlantModel | None = None,
-    nominal: tuple[Array, Array] | None = None,
+    nominal: tuple[Array, Array, tuple[Array, bool]] | None = None,
 ) -> tuple[Array, int]:
     """[B_ctrl^-1 parts, B_obs parts, Tp, To, u_limit] and the actuation mode, with ``plant``
     acting (default the loop's true plant; ``nominal``: :func:`nominal_parts`, if known)."""
@@ -252,7 +253,7 @@ def actuation_block(
         bo, bci = bp, affine_in_angle(input_matrix_inv, true)
         same = True
     else:
-        bo, bci = nominal_parts(loop) if nominal is None else nominal
+        bo, bci, observed = nominal_parts(loop) if nominal is None else nominal
         params = loop.observer.params
         same = true.p2 == params.p2 and true.L0 == params.L0
     tp = to = np.eye(3)
@@ -262,7 +263,7 @@ def actuation_block(
         mode = L.ACT_EXACT
     else:
         tp, ok_p = _theta_free(bp, bci)
-        to, ok_o = _theta_free(bo, bci)
+        to, ok_o = observed
         mode = L.ACT_CONSTANT if ok_p and ok_o else L.ACT_GENERAL
     block = np.concatenate(
         [bci.ravel(), bo.ravel(), tp.ravel(), to.ravel(), [0.0 if ulim is None else ulim]]

@@ -207,7 +207,17 @@ def pack_sampled(loop: Loop) -> Packed:
     )  # fmt: skip
 
 
+def _pack_any(loop: Loop) -> Packed:
+    return pack_sampled(loop) if loop.sampling is not None else pack(loop)
+
+
 def pack_loop(loop: Loop, tabulate: bool = True) -> Packed:
     """Any loop as kernel arrays: :func:`pack_sampled` for a sampled one, else
-    :func:`~omr_freq.sim.pack.pack` (``tabulate`` as there; a sampled loop is always tabulated)."""
-    return pack_sampled(loop) if loop.sampling is not None else pack(loop, tabulate)
+    :func:`~omr_freq.sim.pack.pack` (``tabulate`` as there; a sampled loop is always tabulated).
+
+    The tabulated arrays are made once per loop (:meth:`Loop.memo`); no backend writes into them
+    (an untabulated loop's ``P`` takes the signals' values as it runs, so it is made every call).
+    """
+    if not tabulate and loop.sampling is None:
+        return pack(loop, tabulate=False)
+    return loop.memo("packed", _pack_any)

@@ -66,9 +66,10 @@ def _continuous_result(
     else:
         _signal_outputs(loop, pk, tgrid, goff, X, out, U)
     if not (np.all(np.isfinite(out)) and np.all(np.isfinite(X))):
-        bad = int(np.argmax(~np.all(np.isfinite(X), axis=1)))
+        finite = np.all(np.isfinite(out), axis=(0, 2)) & np.all(np.isfinite(X), axis=1)
+        bad = int(np.argmax(~finite))  # the first grid point with a state or signal not finite
         raise SimulationError("a signal of the run is not finite", float(tgrid[bad]))
-    sig = {name: np.ascontiguousarray(out[i]) for i, name in enumerate(AUX)}
+    sig = dict(zip(AUX, out, strict=True))  # out[i] is contiguous already
     return SimulationResult(
         t=tgrid, channels=loop.channels, q=np.ascontiguousarray(X[:, :nc]),
         q_dot=np.ascontiguousarray(X[:, nc : 2 * nc]), q_ddot=sig["q_ddot"], qd=sig["qd"],

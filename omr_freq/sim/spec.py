@@ -13,8 +13,9 @@ on construction and holds no arrays: :mod:`omr_freq.sim.pack` turns it into what
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
-from typing import Literal
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields, is_dataclass, replace
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 
@@ -32,6 +33,25 @@ __all__ = ["BACKENDS", "Loop", "Sampling", "SolveOptions"]
 BACKENDS: tuple[str, ...] = ("numba", "scipy", "control")
 #: solve_ivp's methods (the scipy backend); the numba backend runs RK45 and DOP853.
 SCIPY_METHODS: tuple[str, ...] = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
+
+T = TypeVar("T")
+
+
+def deeply_frozen(value: object, depth: int = 0) -> bool:
+    """True when ``value`` cannot change after it was made: None, numbers, strings, tuples of
+    such and frozen dataclasses of such. A list, a dict, an array, a callable or any other object
+    might change (a user's function may read a global), so it is not."""
+    if value is None or isinstance(value, bool | int | float | complex | str | bytes | np.generic):
+        return True
+    if depth > 12:  # a structure this deep is not one of the toolkit's; do not trust it
+        return False
+    if isinstance(value, tuple | frozenset):
+        return all(deeply_frozen(v, depth + 1) for v in value)
+    if is_dataclass(value) and not isinstance(value, type):
+        if not value.__dataclass_params__.frozen:  # type: ignore[attr-defined]
+            return False
+        return all(deeply_frozen(getattr(value, f.name), depth + 1) for f in fields(value))
+    return False
 
 
 def _tuple(name: str, value: object, n: int, unit: str) -> tuple[float, ...]:
@@ -185,6 +205,35 @@ class Loop:
         if self.sampling is not None and not isinstance(self.sampling, Sampling):
             raise ParameterError(f"`sampling` must be a Sampling or None, got {self.sampling!r}")
         self._check_combinations(n)
+        object.__setattr__(self, "_memo", {})  # see memo(); not a field: no eq, repr or replace
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_memo"] = {}  # a copy or a pickle (a worker's) makes its own
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+
+    def memo(self, key: str, make: Callable[[Loop], T]) -> T:
+        """``make(self)``, made once per ``key`` if the loop is deeply frozen, else every call.
+
+        A loop is a value: what is computed from it alone (the kernel arrays
+        :func:`omr_freq.sim.solve` packs it into) is the same on every call, so a loop solved
+        again (a sweep's repeats, a benchmark's) packs once, as a python-control system is built
+        once and simulated many times. A loop holding anything that could change after it was made
+        (a plain function as the reference, a list, an array; see :func:`deeply_frozen`) is
+        computed anew each call. ``make`` must not return anything its callers change.
+        """
+        memo: dict[str | None, Any] = self.__dict__.setdefault("_memo", {})
+        if key in memo:
+            return memo[key]
+        if None not in memo:  # whether the loop is deeply frozen, found once
+            memo[None] = deeply_frozen(tuple(getattr(self, f.name) for f in fields(self)))
+        value = make(self)
+        if memo[None]:
+            memo[key] = value
+        return value
 
     def _check_plant(self, n: int) -> None:
         if self.observer.is_arm:
