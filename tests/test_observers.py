@@ -194,3 +194,17 @@ def test_observer_is_frozen_and_hashable() -> None:
     assert a == b and hash(a) == hash(b), "equal parameters give equal, equally hashed observers"
     with pytest.raises(AttributeError):
         a.wo = 3.0  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("name", ["teso", "reso", "seso"])
+def test_initial_state_of_many_runs_is_each_runs_own(name: str) -> None:
+    """A campaign's (R, n_ch) measurements at once: each row what its measurement alone gives,
+    bit for bit."""
+    obs = Observer(name, 5.0, RobotParams(), CHANNELS, q_hat0=(0.1, -0.2, 0.05),
+                   q_dot_hat0=(0.01, 0.0, -0.02), F_hat0=(0.3, 0.0, -0.1))  # fmt: skip
+    y0 = np.random.default_rng(1).normal(scale=0.1, size=(7, 3))
+    many = obs.initial_state(y0)
+    assert many.shape == (7, 3 * obs.order)
+    assert np.array_equal(many, np.stack([obs.initial_state(y) for y in y0]))
+    with pytest.raises(ParameterError, match="y0"):
+        obs.initial_state(np.zeros((2, 2)))

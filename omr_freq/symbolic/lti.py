@@ -99,6 +99,41 @@ def sympy_to_tf(
 
 
 @cache
+def _coefficient_function(expr: sp.Expr, symbols: tuple[sp.Symbol, ...]) -> tuple[Callable, int]:
+    """The numerator's and the denominator's coefficients in s of ``expr`` (highest power first)
+    as one NumPy function of ``symbols``, and the numerator's count: the rational function is
+    put over one denominator and cancelled once, symbolically, instead of after every
+    substitution (a sweep over wo builds the same derived function hundreds of times)."""
+    exact = expr.xreplace({f: sp.Rational(f) for f in expr.atoms(sp.Float)})
+    num, den = sp.fraction(sp.cancel(sp.together(exact)))
+    num_c, den_c = sp.Poly(num, _s).all_coeffs(), sp.Poly(den, _s).all_coeffs()
+    return sp.lambdify(symbols, [*num_c, *den_c], modules="numpy"), len(num_c)
+
+
+def _derived_expr_tf(
+    expr: sp.Expr, subs: dict[sp.Symbol, float], name: str, inputs: str, outputs: str
+) -> ct.TransferFunction:
+    """:func:`sympy_to_tf` of a derivation's own expression (one of a fixed few, so its
+    coefficients are lambdified once, :func:`_coefficient_function`)."""
+    _check_numeric(expr, f"transfer function {name}", {_s, *subs})
+    symbols = tuple(sorted(subs, key=str))
+    fn, n_num = _coefficient_function(expr, symbols)
+    with np.errstate(all="ignore"):
+        c = np.array(fn(*(float(subs[x]) for x in symbols)), dtype=complex)
+    num, den = np.trim_zeros(c[:n_num].real, "f"), np.trim_zeros(c[n_num:].real, "f")
+    if not (np.all(np.isfinite(c)) and np.all(c.imag == 0.0) and den.size):
+        raise SymbolicError(
+            f"transfer function {name} is not real and finite at "
+            f"{', '.join(f'{k} = {v!r}' for k, v in subs.items())}; check the values"
+        )
+    import control as ct
+
+    lead = den[0]
+    return ct.tf(num / lead if num.size else [0.0], den / lead, name=name, inputs=inputs,
+                 outputs=outputs)  # fmt: skip
+
+
+@cache
 def _numeric_matrix(m: sp.ImmutableMatrix, symbols: tuple[sp.Symbol, ...]) -> Callable[..., Any]:
     """``m`` as a NumPy function of ``symbols`` (one lambdify per matrix, not a substitution per
     call: the sampled loops and the rivals' sweeps evaluate the same realization thousands of
@@ -160,13 +195,10 @@ def _derived_tf(
     free of M_j."""
     d, subs = _derived(observer, wo, tuning, params, channel)
     tag = "" if channel is None else f"_{channel}"
-    return sympy_to_tf(
-        getattr(d, expr),
-        subs,
-        name=d.spec.name + suffix,
-        inputs=signal + tag,
+    return _derived_expr_tf(
+        getattr(d, expr), subs, name=d.spec.name + suffix, inputs=signal + tag,
         outputs="F_hat" + tag,
-    )
+    )  # fmt: skip
 
 
 def disturbance_tf(
