@@ -439,6 +439,7 @@ class _DirectSymbolic:
     state_labels: tuple[str, ...]
     poles: dict[sp.Expr, int]
     numeric: Callable[..., list]  # (beta, Ts, M) -> [A, B, C_cur, D_cur, C_pred, D_pred, Ae, g]
+    pole_values: Callable[..., list]  # (beta, Ts) -> the poles, each as often as its multiplicity
 
 
 @cache
@@ -524,6 +525,7 @@ def _direct_symbolic(name: str, tuning: ObserverTuning | None = None) -> _Direct
         raise SymbolicError(f"{spec.title}: could not root the discrete realization's polynomial")
     gain_exprs = [gsol[g] for g in ell]
     numeric = sp.lambdify((_beta, _Ts, M), [*mats, A_e_sol, gain_exprs], "numpy", cse=True)
+    repeated = [p for p, mult in poles.items() for _ in range(mult)]
     return _DirectSymbolic(
         Phi=Phi,
         Gamma=Gamma,
@@ -532,6 +534,7 @@ def _direct_symbolic(name: str, tuning: ObserverTuning | None = None) -> _Direct
         state_labels=tuple(state_labels),
         poles=poles,
         numeric=numeric,
+        pole_values=sp.lambdify((_beta, _Ts), repeated, "numpy"),
     )
 
 
@@ -599,14 +602,7 @@ def discrete_design(
     values = sym.numeric(beta, Ts, M_j)
     Ad, Bd, Cc, Dc, Cp, Dp, Ae, g = (np.atleast_2d(np.asarray(v, dtype=float)) for v in values)
     Cd, Dd = (Cc, Dc) if form == "current" else (Cp, Dp)
-    poles = np.array(
-        [
-            complex(p.subs({_beta: beta, _Ts: Ts}))
-            for p, mult in sym.poles.items()
-            for _ in range(mult)
-        ],
-        dtype=complex,
-    )
+    poles = np.array([complex(p) for p in sym.pole_values(beta, Ts)], dtype=complex)
     return _result(
         observer,
         wo,
