@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 import pickle
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -73,6 +74,50 @@ def test_a_loop_that_could_change_is_packed_every_time() -> None:
     assert pack_loop(loop) is not pack_loop(loop)
     target[0] = 0.3
     assert solve(loop, OPTS).qd[-1, 0] == 0.3
+
+
+_SET_POINT = [0.1]  # read by the user's reference below, and changed by the test
+
+
+@dataclass(frozen=True)
+class _UsersSetPoint:
+    """A frozen reference of the user's whose values come from a global: not to be trusted."""
+
+    breakpoints: tuple[float, ...] = ()
+
+    def __call__(self, t: object, piece_time: object = None) -> tuple:
+        shape = np.shape(t)
+        full = [np.full(shape, v) for v in (_SET_POINT[0], 0.2, 0.0)]
+        zero = [np.zeros(shape)] * 3
+        return np.array(full), np.array(zero), np.array(zero)
+
+
+def test_a_users_frozen_reference_is_packed_every_time() -> None:
+    loop = _loop().replace(reference=_UsersSetPoint())
+    assert not deeply_frozen(_UsersSetPoint())
+    assert solve(loop, OPTS).qd[-1, 0] == 0.1
+    _SET_POINT[0] = 0.3
+    try:
+        assert solve(loop, OPTS).qd[-1, 0] == 0.3
+    finally:
+        _SET_POINT[0] = 0.1
+
+
+def test_an_untabulated_pack_is_never_kept() -> None:
+    """pack_loop(tabulate=False) is the scipy backend's for plain functions: its P takes the
+    signals' values as the run goes, so it is made every call and never shared."""
+    loop = _loop()
+    a, b = pack_loop(loop, tabulate=False), pack_loop(loop, tabulate=False)
+    assert a is not b and not a.tabulated
+    assert pack_loop(loop).tabulated and pack_loop(loop) is pack_loop(loop)
+
+
+def test_an_attribute_behind_a_dataclass_back_is_not_trusted() -> None:
+    obs = _loop().observer
+    assert deeply_frozen(obs)
+    odd = copy.copy(obs)
+    object.__setattr__(odd, "extra", [1])
+    assert not deeply_frozen(odd)
 
 
 @pytest.mark.parametrize(

@@ -602,7 +602,9 @@ def discrete_design(
     values = sym.numeric(beta, Ts, M_j)
     Ad, Bd, Cc, Dc, Cp, Dp, Ae, g = (np.atleast_2d(np.asarray(v, dtype=float)) for v in values)
     Cd, Dd = (Cc, Dc) if form == "current" else (Cp, Dp)
-    poles = np.array([complex(p) for p in sym.pole_values(beta, Ts)], dtype=complex)
+    # complex arguments: a pole with a square root of a negative number stays a complex value
+    poles = np.array([complex(p) for p in sym.pole_values(complex(beta), complex(Ts))],
+                     dtype=complex)  # fmt: skip
     return _result(
         observer,
         wo,

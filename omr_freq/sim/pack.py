@@ -225,9 +225,10 @@ def _theta_free(bp: Array, bc: Array) -> tuple[Array, bool]:
     """
     pr = np.einsum("aij,qjk->aqik", bp, bc)  # part a of B_1 times part q of C
     const = pr[2, 2] + 0.5 * (pr[0, 0] + pr[1, 1])
-    varying = (pr[0, 2] + pr[2, 0], pr[1, 2] + pr[2, 1], pr[0, 0] - pr[1, 1], pr[0, 1] + pr[1, 0])
+    varying = np.stack([pr[0, 2] + pr[2, 0], pr[1, 2] + pr[2, 1], pr[0, 0] - pr[1, 1],
+                        pr[0, 1] + pr[1, 0]])  # fmt: skip
     scale = max(float(np.abs(const).max()), 1e-300)
-    return const, max(float(np.abs(v).max()) for v in varying) <= 1e-13 * scale
+    return const, bool(np.abs(varying).max() <= 1e-13 * scale)
 
 
 def nominal_parts(loop: Loop) -> tuple[Array, Array, tuple[Array, bool]]:

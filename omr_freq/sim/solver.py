@@ -69,7 +69,9 @@ def _continuous_result(
         finite = np.all(np.isfinite(out), axis=(0, 2)) & np.all(np.isfinite(X), axis=1)
         bad = int(np.argmax(~finite))  # the first grid point with a state or signal not finite
         raise SimulationError("a signal of the run is not finite", float(tgrid[bad]))
-    sig = dict(zip(AUX, out, strict=True))  # out[i] is contiguous already
+    # out[i] is contiguous already: views, not copies. The result keeps all of out alive,
+    # the 4 of its 16 rows it does not show included, which costs less than copying 12.
+    sig = dict(zip(AUX, out, strict=True))
     return SimulationResult(
         t=tgrid, channels=loop.channels, q=np.ascontiguousarray(X[:, :nc]),
         q_dot=np.ascontiguousarray(X[:, nc : 2 * nc]), q_ddot=sig["q_ddot"], qd=sig["qd"],

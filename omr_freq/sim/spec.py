@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, is_dataclass, replace
+from functools import cached_property
 from typing import Any, Literal, TypeVar
 
 import numpy as np
@@ -39,19 +40,26 @@ T = TypeVar("T")
 
 def deeply_frozen(value: object, depth: int = 0) -> bool:
     """True when ``value`` cannot change after it was made: None, numbers, strings, tuples of
-    such and frozen dataclasses of such. A list, a dict, an array, a callable or any other object
-    might change (a user's function may read a global), so it is not."""
+    such and the toolkit's own frozen dataclasses of such (no attribute beyond their fields but
+    cached properties). A list, a dict, an array, a function, any other object and any class
+    of the user's (a frozen reference whose ``__call__`` reads a global) might change, so it is
+    not."""
     if value is None or isinstance(value, bool | int | float | complex | str | bytes | np.generic):
         return True
     if depth > 12:  # a structure this deep is not one of the toolkit's; do not trust it
         return False
     if isinstance(value, tuple | frozenset):
         return all(deeply_frozen(v, depth + 1) for v in value)
-    if is_dataclass(value) and not isinstance(value, type):
-        if not value.__dataclass_params__.frozen:  # type: ignore[attr-defined]
-            return False
-        return all(deeply_frozen(getattr(value, f.name), depth + 1) for f in fields(value))
-    return False
+    cls = type(value)
+    if not (is_dataclass(value) and cls.__module__.startswith("omr_freq.")):
+        return False
+    if not cls.__dataclass_params__.frozen:  # type: ignore[attr-defined]
+        return False
+    names = {f.name for f in fields(value)}
+    if any(k not in names and not isinstance(getattr(cls, k, None), cached_property)
+           for k in vars(value)):  # fmt: skip
+        return False  # an attribute set behind the dataclass's back
+    return all(deeply_frozen(getattr(value, name), depth + 1) for name in names)
 
 
 def _tuple(name: str, value: object, n: int, unit: str) -> tuple[float, ...]:
