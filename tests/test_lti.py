@@ -9,7 +9,7 @@ import pytest
 import sympy as sp
 
 from omr_freq.errors import ParameterError, SymbolicError
-from omr_freq.params import CHANNELS, OBSERVERS, RobotParams
+from omr_freq.params import CHANNELS, LINEAR_OBSERVERS, OBSERVERS, RobotParams
 from omr_freq.symbolic import lti
 from omr_freq.symbolic.derivation import SYMBOLS, derive
 
@@ -295,3 +295,16 @@ def test_lti_objects_carry_the_canonical_name():
     assert lti.disturbance_tf("TESO", 5.0).name == "teso"
     assert lti.observer_ss("Seso", 5.0).name == "seso_x"
     assert lti.measurement_tf("RESO", 5.0).name == "reso_noise"
+
+
+@pytest.mark.parametrize("observer", LINEAR_OBSERVERS)
+@pytest.mark.parametrize("wo", [0.05, 5.0, 400.0])
+def test_derived_tf_matches_substituting_then_cancelling(observer: str, wo: float) -> None:
+    """The derived F -> F^ (cancelled once, its coefficients lambdified) against the expression
+    substituted and cancelled at this wo (sympy_to_tf): the same orders, the same coefficients
+    to rounding (sums of a few terms of size up to wo^n: 1e-12 relative)."""
+    fast = lti.disturbance_tf(observer, wo)
+    slow = lti.sympy_to_tf(derive(observer).disturbance_tf_wo, {SYMBOLS["wo"]: wo})
+    for a, b in ((fast.num[0][0], slow.num[0][0]), (fast.den[0][0], slow.den[0][0])):
+        assert a.shape == b.shape
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())

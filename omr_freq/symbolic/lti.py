@@ -99,33 +99,27 @@ def sympy_to_tf(
 
 
 @cache
-def _coefficient_function(expr: sp.Expr, symbols: tuple[sp.Symbol, ...]) -> tuple[Callable, int]:
+def _tf_coefficients(expr: sp.Expr) -> tuple[sp.ImmutableMatrix, int]:
     """The numerator's and the denominator's coefficients in s of ``expr`` (highest power first)
-    as one NumPy function of ``symbols``, and the numerator's count: the rational function is
-    put over one denominator and cancelled once, symbolically, instead of after every
-    substitution (a sweep over wo builds the same derived function hundreds of times)."""
+    in one row, and the numerator's count: the rational function put over one denominator and
+    cancelled once, symbolically, instead of after every substitution (a sweep over wo builds
+    the same derived function hundreds of times); :func:`_matrix` evaluates the row."""
     exact = expr.xreplace({f: sp.Rational(f) for f in expr.atoms(sp.Float)})
     num, den = sp.fraction(sp.cancel(sp.together(exact)))
     num_c, den_c = sp.Poly(num, _s).all_coeffs(), sp.Poly(den, _s).all_coeffs()
-    return sp.lambdify(symbols, [*num_c, *den_c], modules="numpy"), len(num_c)
+    return sp.ImmutableMatrix([[*num_c, *den_c]]), len(num_c)
 
 
 def _derived_expr_tf(
     expr: sp.Expr, subs: dict[sp.Symbol, float], name: str, inputs: str, outputs: str
 ) -> ct.TransferFunction:
     """:func:`sympy_to_tf` of a derivation's own expression (one of a fixed few, so its
-    coefficients are lambdified once, :func:`_coefficient_function`)."""
-    _check_numeric(expr, f"transfer function {name}", {_s, *subs})
-    symbols = tuple(sorted(subs, key=str))
-    fn, n_num = _coefficient_function(expr, symbols)
-    with np.errstate(all="ignore"):
-        c = np.array(fn(*(float(subs[x]) for x in symbols)), dtype=complex)
-    num, den = np.trim_zeros(c[:n_num].real, "f"), np.trim_zeros(c[n_num:].real, "f")
-    if not (np.all(np.isfinite(c)) and np.all(c.imag == 0.0) and den.size):
-        raise SymbolicError(
-            f"transfer function {name} is not real and finite at "
-            f"{', '.join(f'{k} = {v!r}' for k, v in subs.items())}; check the values"
-        )
+    coefficients are derived and lambdified once)."""
+    row, n_num = _tf_coefficients(expr)
+    c = _matrix(row, subs, f"transfer function {name}")[0]  # refuses a symbol left over
+    num, den = np.trim_zeros(c[:n_num], "f"), np.trim_zeros(c[n_num:], "f")
+    if not den.size:
+        raise SymbolicError(f"transfer function {name} has a zero denominator at {subs}")
     import control as ct
 
     lead = den[0]
